@@ -1,0 +1,3 @@
+from cardiac_unfold.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,77 @@
+"""Command-line interface: thin. Parses arguments, calls the library, and turns library errors into
+one ``error: ...`` line with exit code 2. Each command lives in its own module with
+``add_parser(subparsers)`` and ``run(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import warnings
+
+from cardiac_unfold import __version__
+from cardiac_unfold.errors import CardiacUnfoldError
+
+#: command modules, in the order they appear in ``--help``
+COMMANDS = ("info", "phantom")
+
+EPILOG = """\
+examples:
+  cardiac-unfold phantom la_open -o la.vtp          # an LA phantom opened at the MV and veins
+  cardiac-unfold info la.vtp                        # counts, area, boundary loops, arrays
+  cardiac-unfold la la.vtp -o la_unfold.vtp         # flatten onto a square (uv in mm)
+  cardiac-unfold locate la_unfold.vtp --xyz tips.csv -o tips_uv.csv
+  cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_bullseye.vtp --png bullseye.png
+
+All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors follow the contract: one 'error:' line, exit 2."""
+
+    def error(self, message):  # noqa: D401
+        self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="cardiac-unfold",
+        description="Flatten cardiac chambers into 2D maps: LA unfold onto a square or disc "
+        "(Karim et al. 2014) and the LV AHA bull's-eye (Ma et al. 2012).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"cardiac-unfold {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="CMD", parser_class=_Parser)
+    for name in COMMANDS:
+        mod = importlib.import_module(f"cardiac_unfold.cli.{name}")
+        sp = mod.add_parser(sub)
+        sp.set_defaults(_run=mod.run)
+    return p
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 0
+    old = warnings.showwarning
+    warnings.showwarning = _show_warning
+    try:
+        return int(args._run(args) or 0)
+    except CardiacUnfoldError as exc:
+        msg = " ".join(str(exc).split())
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        warnings.showwarning = old

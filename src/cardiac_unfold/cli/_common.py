@@ -1,0 +1,61 @@
+"""Helpers shared by the command modules: argument types, reading inputs, writing outputs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cardiac_unfold.errors import InputFileError, OptionError
+from cardiac_unfold.mesh import read_mesh, write_atomic
+
+
+def parse_xyz(text: str, *, what: str = "point") -> np.ndarray:
+    """Parse ``X,Y,Z`` (mm) into a (3,) float64 array or raise OptionError."""
+    parts = text.replace(" ", "").split(",")
+    try:
+        vals = np.asarray([float(p) for p in parts])
+    except ValueError:
+        vals = np.empty(0)
+    if vals.shape != (3,) or not np.isfinite(vals).all():
+        raise OptionError(f"{what} '{text}' is not X,Y,Z (three finite numbers in mm, comma separated)")
+    return vals
+
+
+def formatter(prog):
+    return argparse.RawDescriptionHelpFormatter(prog, max_help_position=32)
+
+
+def add_units(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--units", choices=("mm", "cm", "m"), default="mm",
+                   help="unit of the input coordinates; converted to mm (default: mm)")
+
+
+def load(path: str, units: str = "mm"):
+    return read_mesh(path, units=units)
+
+
+def write_json(path, obj) -> Path:
+    def writer(tmp: Path) -> None:
+        tmp.write_text(json.dumps(obj, indent=2, default=_jsonable) + "\n")
+
+    return write_atomic(path, writer)
+
+
+def _jsonable(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.integer | np.floating):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def check_output(path: str) -> Path:
+    p = Path(path)
+    if not p.parent.exists():
+        raise InputFileError(f"output folder '{p.parent}' does not exist; create it first")
+    return p

@@ -1,0 +1,73 @@
+"""Geometric kernels shared by every module: one implementation of each.
+
+All functions take ``V (n, 3) float64`` (mm, or 2D ``(n, 2)`` where stated) and ``F (m, 3) int64``
+and are vectorised over faces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def face_normals(V: np.ndarray, F: np.ndarray, *, unit: bool = True) -> np.ndarray:
+    """Face normals ``(m, 3)``; unnormalised ones have length twice the triangle area (mm²)."""
+    e1 = V[F[:, 1]] - V[F[:, 0]]
+    e2 = V[F[:, 2]] - V[F[:, 0]]
+    N = np.cross(e1, e2)
+    if unit:
+        ln = np.linalg.norm(N, axis=1, keepdims=True)
+        N = np.divide(N, ln, out=np.zeros_like(N), where=ln > 0)
+    return N
+
+
+def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Triangle areas ``(m,)`` in mm² (3D) or signed areas for 2D ``V (n, 2)`` (positive = CCW)."""
+    if V.shape[1] == 2:
+        a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+        return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    return 0.5 * np.linalg.norm(face_normals(V, F, unit=False), axis=1)
+
+
+def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(n, 3)``."""
+    Nf = face_normals(V, F, unit=False)
+    N = np.zeros_like(V, dtype=np.float64)
+    for k in range(3):
+        np.add.at(N, F[:, k], Nf)
+    ln = np.linalg.norm(N, axis=1, keepdims=True)
+    return np.divide(N, ln, out=np.zeros_like(N), where=ln > 0)
+
+
+def corner_cotangents(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Cotangent of each triangle's interior angle at each corner, ``(m, 3)``.
+
+    Column k is the angle at vertex ``F[:, k]``, i.e. the angle *opposite* the edge
+    ``(F[:, k+1], F[:, k+2])``. Degenerate triangles give ``±inf``-free large values clipped to
+    ``±1e8`` so that a single sliver cannot poison a linear system with inf.
+    """
+    cots = np.empty(F.shape, dtype=np.float64)
+    for k in range(3):
+        a = V[F[:, (k + 1) % 3]] - V[F[:, k]]
+        b = V[F[:, (k + 2) % 3]] - V[F[:, k]]
+        dot = np.einsum("ij,ij->i", a, b)
+        if V.shape[1] == 2:
+            cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        else:
+            cr = np.linalg.norm(np.cross(a, b), axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = dot / cr
+        cots[:, k] = np.clip(np.nan_to_num(c, nan=0.0, posinf=1e8, neginf=-1e8), -1e8, 1e8)
+    return cots
+
+
+def edge_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Length of each triangle's edge opposite each corner, ``(m, 3)`` in mm."""
+    L = np.empty(F.shape, dtype=np.float64)
+    for k in range(3):
+        L[:, k] = np.linalg.norm(V[F[:, (k + 2) % 3]] - V[F[:, (k + 1) % 3]], axis=1)
+    return L
+
+
+def surface_area(V: np.ndarray, F: np.ndarray) -> float:
+    """Total area in mm²."""
+    return float(face_areas(V, F).sum())

@@ -1,0 +1,196 @@
+"""Combinatorial topology: edges, boundary loops, components, manifoldness, orientation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+from cardiac_unfold.errors import TopologyError
+
+
+def directed_edges(F: np.ndarray) -> np.ndarray:
+    """Half-edges ``(3m, 2)``: for face f, rows 3f..3f+2 are (v0,v1), (v1,v2), (v2,v0)."""
+    return np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+
+
+@dataclass(frozen=True)
+class EdgeTopology:
+    """Undirected edges and their incidence with faces.
+
+    Attributes
+    ----------
+    edges : (e, 2) int64, sorted pairs (i < j)
+    half_to_edge : (3m,) int64, undirected edge of each half-edge (see :func:`directed_edges`)
+    face_count : (e,) int64, number of faces using each edge (1 boundary, 2 interior, >2 non-manifold)
+    """
+
+    edges: np.ndarray
+    half_to_edge: np.ndarray
+    face_count: np.ndarray
+
+
+def edge_topology(F: np.ndarray) -> EdgeTopology:
+    he = directed_edges(F)
+    key = np.sort(he, axis=1)
+    edges, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return EdgeTopology(edges.astype(np.int64), inv.ravel().astype(np.int64), counts.astype(np.int64))
+
+
+def unique_edges(F: np.ndarray) -> np.ndarray:
+    """Undirected edges ``(e, 2)`` with i < j."""
+    return edge_topology(F).edges
+
+
+def boundary_halfedges(F: np.ndarray, topo: EdgeTopology | None = None) -> np.ndarray:
+    """Half-edges on the boundary ``(b, 2)``, oriented as in their face."""
+    topo = topo or edge_topology(F)
+    he = directed_edges(F)
+    return he[topo.face_count[topo.half_to_edge] == 1]
+
+
+def nonmanifold_edges(F: np.ndarray, topo: EdgeTopology | None = None) -> np.ndarray:
+    """Edges shared by more than two triangles ``(k, 2)``."""
+    topo = topo or edge_topology(F)
+    return topo.edges[topo.face_count > 2]
+
+
+def boundary_loops(F: np.ndarray, n_vertices: int | None = None) -> list[np.ndarray]:
+    """Ordered boundary loops, each an int64 array of vertex indices.
+
+    Each loop follows the orientation of its faces (the surface lies to the left when walking a
+    loop with the normal pointing up). Loops are sorted by vertex count, longest first.
+
+    Raises
+    ------
+    TopologyError
+        A boundary vertex has more than one outgoing boundary edge (non-manifold "bowtie" vertex) or
+        the boundary edges are inconsistently oriented.
+    """
+    bh = boundary_halfedges(F)
+    if bh.size == 0:
+        return []
+    n = int(n_vertices if n_vertices is not None else F.max() + 1)
+    out_count = np.bincount(bh[:, 0], minlength=n)
+    if out_count.max() > 1:
+        bad = np.flatnonzero(out_count > 1)
+        raise TopologyError(
+            f"{bad.size} boundary vertices are shared by two boundary loops (non-manifold vertices,"
+            f" first: {bad[:5].tolist()}); repair the mesh (e.g. split or remove those vertices)"
+        )
+    in_count = np.bincount(bh[:, 1], minlength=n)
+    if not np.array_equal(out_count > 0, in_count > 0):
+        raise TopologyError(
+            "boundary edges are inconsistently oriented; make face orientation consistent first"
+        )
+    nxt = np.full(n, -1, dtype=np.int64)
+    nxt[bh[:, 0]] = bh[:, 1]
+    visited = np.zeros(n, dtype=bool)
+    loops = []
+    for start in bh[:, 0]:
+        if visited[start]:
+            continue
+        loop = [start]
+        visited[start] = True
+        v = nxt[start]
+        while v != start:
+            if v < 0 or visited[v]:
+                raise TopologyError("boundary edges do not form closed loops; the mesh is corrupt")
+            loop.append(v)
+            visited[v] = True
+            v = nxt[v]
+        loops.append(np.asarray(loop, dtype=np.int64))
+    loops.sort(key=lambda lp: -lp.size)
+    return loops
+
+
+def loop_length(V: np.ndarray, loop: np.ndarray) -> float:
+    """Perimeter of a closed vertex loop in mm."""
+    P = V[loop]
+    return float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).sum())
+
+
+def face_adjacency(F: np.ndarray, topo: EdgeTopology | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of faces sharing a manifold edge ``(k, 2)`` and whether each pair is consistently
+    oriented ``(k,) bool`` (they traverse the shared edge in opposite directions)."""
+    topo = topo or edge_topology(F)
+    he = directed_edges(F)
+    interior = topo.face_count[topo.half_to_edge] == 2
+    hidx = np.flatnonzero(interior)
+    order = np.argsort(topo.half_to_edge[hidx], kind="stable")
+    hidx = hidx[order]
+    a, b = hidx[0::2], hidx[1::2]
+    pairs = np.stack([a // 3, b // 3], axis=1)
+    consistent = he[a, 0] == he[b, 1]
+    return pairs, consistent
+
+
+def connected_face_components(F: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Component label per face ``(m,)``, faces connected through shared vertices; label 0 is the
+    component with the most faces."""
+    m = F.shape[0]
+    rows = np.repeat(np.arange(m), 3)
+    G = sp.coo_matrix((np.ones(3 * m), (rows, F.ravel())), shape=(m, n_vertices)).tocsr()
+    # bipartite face-vertex graph -> components over faces+vertices
+    B = sp.bmat([[None, G], [G.T, None]]).tocsr()
+    _, lab = connected_components(B, directed=False)
+    flab = lab[:m]
+    uniq, inv, counts = np.unique(flab, return_inverse=True, return_counts=True)
+    rank = np.empty_like(counts)
+    rank[np.argsort(-counts, kind="stable")] = np.arange(counts.size)
+    return rank[inv.ravel()]
+
+
+def orient_faces(F: np.ndarray) -> tuple[np.ndarray, int]:
+    """Make face orientation consistent within each connected component.
+
+    Within each component the orientation of its first face is kept (the caller decides the global
+    sign, e.g. outward normals). Vectorised: a BFS tree over the face-adjacency graph, then the
+    flip parity to the root by pointer jumping.
+
+    Returns
+    -------
+    F : (m, 3) int64, consistently oriented copy
+    n_flipped : int
+
+    Raises
+    ------
+    TopologyError
+        The surface is non-orientable (e.g. a Möbius strip).
+    """
+    m = F.shape[0]
+    pairs, consistent = face_adjacency(F)
+    if pairs.size == 0:
+        return F.copy(), 0
+    w = np.where(consistent, 1.0, 2.0)  # weight 2 marks "inconsistent"
+    A = sp.coo_matrix((np.r_[w, w], (np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]])),
+                      shape=(m, m)).tocsr()
+    ncomp, lab = connected_components(A, directed=False)
+    pred = np.full(m, -1, dtype=np.int64)
+    for c in range(ncomp):
+        root = int(np.flatnonzero(lab == c)[0])
+        _, p = breadth_first_order(A, root, directed=False, return_predecessors=True)
+        sel = lab == c
+        pred[sel] = p[sel]
+        pred[root] = root
+    # parity of each face with its BFS parent
+    par = np.zeros(m, dtype=np.int8)
+    child = np.flatnonzero(pred != np.arange(m))
+    vals = np.asarray(A[child, pred[child]]).ravel()
+    par[child] = (vals == 2.0).astype(np.int8)
+    p = pred.copy()
+    while not np.array_equal(p, p[p]):  # pointer jumping: O(log depth) vectorised passes
+        par = par ^ par[p]
+        p = p[p]
+    out = F.copy()
+    flip = par.astype(bool)
+    out[flip] = out[flip][:, ::-1]
+    pairs2, consistent2 = face_adjacency(out)
+    if not consistent2.all():
+        raise TopologyError(
+            "the surface is non-orientable (no consistent face orientation exists, e.g. a Möbius strip);"
+            " it cannot be unfolded"
+        )
+    return out, int(flip.sum())

@@ -1,0 +1,1 @@
+"""Figures: matplotlib maps and bull's-eye plots (needs the ``render`` extra)."""

@@ -1,0 +1,1 @@
+"""Unfolding: the LA intrinsic parameterization (``la``) and the LV bull's-eye (``lv``, ``aha``)."""
