@@ -158,24 +158,21 @@ def _read_vtk(path: Path) -> Mesh:
     pdata = _vtk_arrays(data.point_data, n)
     if isinstance(data, pv.UnstructuredGrid):
         ctypes = np.asarray(data.celltypes)
-        tri = ctypes == pv.CellType.TRIANGLE
-        surf = np.isin(ctypes, [pv.CellType.QUAD, pv.CellType.POLYGON, pv.CellType.TRIANGLE_STRIP])
-        if not (tri | surf).all():
-            others = sorted({pv.CellType(int(c)).name for c in ctypes[~(tri | surf)]})
-            if (tri | surf).any() is False or not (tri | surf).any():
-                raise InputFileError(
-                    f"{path} holds {', '.join(others)} cells, not a triangle surface;"
-                    " extract the surface first (e.g. pyvista extract_surface)"
-                )
-        data = data.extract_cells(np.flatnonzero(tri | surf)).extract_surface(pass_pointid=True)
-        ids = np.asarray(data.point_data["vtkOriginalPointIds"])
-        if not np.array_equal(ids, np.arange(n)):
-            # keep the input's vertex numbering: map back
-            Fl = _polydata_triangles(data, path)
-            F = ids[Fl]
-            cdata = {k: v for k, v in _vtk_arrays(data.cell_data, data.n_cells).items()
-                     if not k.startswith("vtkOriginal")}
-            return Mesh(V, F, point_data=pdata, cell_data=_match_cells(cdata, F.shape[0]))
+        surface = np.isin(ctypes, [pv.CellType.TRIANGLE, pv.CellType.QUAD, pv.CellType.POLYGON])
+        if not surface.all():
+            others = sorted({pv.CellType(int(c)).name for c in ctypes[~surface]})
+            raise InputFileError(
+                f"{path} holds {', '.join(others)} cells; expected a triangle surface"
+                " (extract the surface first, e.g. with pyvista's extract_surface)"
+            )
+        offsets = np.asarray(data.offset if not hasattr(data, "cell_offsets") else data.cell_offsets)
+        conn = np.asarray(data.cell_connectivity)
+        sizes = np.diff(offsets)
+        faces = np.insert(conn, offsets[:-1], sizes)  # VTK "padded" polygon layout
+        poly = pv.PolyData(V, faces=faces)
+        for k, v in _vtk_arrays(data.cell_data, data.n_cells).items():
+            poly.cell_data[k] = v
+        data = poly
     F = _polydata_triangles(data, path)
     cdata = {k: v for k, v in _vtk_arrays(data.cell_data, data.n_cells).items()
              if not k.startswith("vtkOriginal")}

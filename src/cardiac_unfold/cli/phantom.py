@@ -1,0 +1,42 @@
+"""``cardiac-unfold phantom NAME -o FILE``: write a synthetic shape with known geometry."""
+
+from __future__ import annotations
+
+from cardiac_unfold.cli._common import check_output, formatter
+from cardiac_unfold.mesh import write_mesh
+
+HELP = """\
+Write one of the built-in phantoms (millimetres). Regular shapes from Karim et al. 2014 §2.2.1
+(hemisphere, paraboloid, truncated_ellipsoid), planar disc and square (their unfold must reproduce
+them exactly), an LA phantom (closed, or opened at the mitral valve with holes at the four pulmonary
+veins and the appendage; point array 'autolabels' with the LASC convention) and an LV + RV pair
+whose RV insertions are known (LV point arrays 'true_aha_16', 'true_aha_17').
+
+examples:
+  cardiac-unfold phantom la_open -o la.vtp
+  cardiac-unfold phantom hemisphere --resolution 20000 -o hemi.vtp
+  cardiac-unfold phantom lv -o lv.vtp && cardiac-unfold phantom rv -o rv.vtp
+"""
+
+
+def add_parser(sub):
+    from cardiac_unfold.phantoms import PHANTOM_NAMES
+
+    p = sub.add_parser("phantom", help="write a synthetic shape with known geometry",
+                       description=HELP, formatter_class=formatter)
+    p.add_argument("name", metavar="NAME", choices=PHANTOM_NAMES, help=", ".join(PHANTOM_NAMES))
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="output mesh (.vtp recommended)")
+    p.add_argument("--resolution", type=float, default=None,
+                   help="approximate vertex count (regular shapes, LV/RV) or edge length in mm (LA)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the irregular sampling (default 0)")
+    return p
+
+
+def run(args) -> int:
+    from cardiac_unfold.phantoms import make_phantom
+
+    out = check_output(args.output)
+    mesh = make_phantom(args.name, resolution=args.resolution, seed=args.seed)
+    write_mesh(mesh, out)
+    print(f"wrote {out}: {mesh.n_vertices} vertices, {mesh.n_faces} triangles (mm)")
+    return 0

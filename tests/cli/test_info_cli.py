@@ -1,0 +1,100 @@
+"""`cardiac-unfold info` and the CLI error contract: one `error:` line, exit 2, no traceback."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cardiac_unfold.cli import main
+from cardiac_unfold.mesh import Mesh, write_mesh
+
+
+@pytest.fixture
+def small_mesh(tmp_path):
+    V = np.array([[0.0, 0, 0], [10, 0, 0], [0, 10, 0], [10, 10, 0]])
+    F = np.array([[0, 1, 2], [1, 3, 2]])
+    return write_mesh(Mesh(V, F, point_data={"t": np.arange(4.0)}), tmp_path / "sq.vtp")
+
+
+def test_info_text(small_mesh, capsys):
+    assert main(["info", str(small_mesh)]) == 0
+    out = capsys.readouterr().out
+    assert "vertices      4" in out and "triangles     2" in out
+    assert "area          100.0 mm²" in out
+    assert "loop 0: 4 vertices, 40.0 mm" in out
+    assert "point array   t float64 4 [0, 3]" in out
+
+
+def test_info_json(small_mesh, capsys):
+    assert main(["info", str(small_mesh), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["n_vertices"] == 4 and d["n_faces"] == 2
+    assert d["area_mm2"] == pytest.approx(100.0)
+    assert d["loops"][0]["length_mm"] == pytest.approx(40.0)
+
+
+def _one_error_line(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("error: ")
+    return err[0]
+
+
+@pytest.mark.parametrize(
+    ("content", "name", "match"),
+    [
+        (b"garbage", "bad.vtp", "VTK could not read"),
+        (b"v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", "nan.obj", "NaN"),
+        (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "oor.obj", "refers to vertex 6"),
+        (b"hello", "notamesh.txt", "unsupported mesh format"),
+    ],
+)
+def test_bad_inputs_give_one_error_line(tmp_path, capsys, content, name, match):
+    p = tmp_path / name
+    p.write_bytes(content)
+    assert main(["info", str(p)]) == 2
+    assert match in _one_error_line(capsys)
+
+
+def test_truncated_file(tmp_path, small_mesh, capsys):
+    data = small_mesh.read_bytes()
+    p = tmp_path / "trunc.vtp"
+    p.write_bytes(data[: len(data) // 2])
+    assert main(["info", str(p)]) == 2
+    _one_error_line(capsys)
+
+
+def test_bad_option_is_exit_2(capsys, small_mesh):
+    with pytest.raises(SystemExit) as e:
+        main(["info", str(small_mesh), "--units", "inch"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip().startswith("error:")
+
+
+def test_console_entry_points(small_mesh):
+    r = subprocess.run([sys.executable, "-m", "cardiac_unfold", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "examples:" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "cardiac_unfold", "info", str(small_mesh) + ".missing"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.startswith("error:") and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "rel",
+    [
+        "vampy_lasc_b003/models/atrium/atrium.vtp",
+        "la_pvi_gap_nunez/data/mesh.vtk",
+        "cobiveco_biv/examples/geo2/heart_endo_lv.ply",
+        "lasc2013_b002/data/mri/testing/b002/gt_std_mesh.vtp",
+    ],
+)
+def test_info_on_real_data(shared_data, capsys, rel):
+    assert main(["info", str(shared_data(rel)), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["n_vertices"] > 1000 and d["n_nonmanifold_edges"] == 0
