@@ -1,0 +1,98 @@
+"""2D maps of an unfold (matplotlib, Agg): a scalar or label field on the uv triangles, the map's
+boundary and its holes outlined and named, axes in millimetres."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cardiac_unfold.errors import require
+from cardiac_unfold.mesh import write_atomic
+
+#: LASC label convention (../shared/data README): 36 body, 37 LAA, 76–79 pulmonary veins
+LASC_NAMES = {36: "body", 37: "LAA", 76: "RIPV", 77: "RSPV", 78: "LIPV", 79: "LSPV"}
+
+
+def plot_map(
+    uv: np.ndarray,
+    F: np.ndarray,
+    path,
+    *,
+    values: np.ndarray | None = None,
+    loops: list[np.ndarray] | None = None,
+    loop_names: list[str] | None = None,
+    title: str = "",
+    colorbar_label: str = "",
+    cmap: str = "viridis",
+    categorical: bool = False,
+    edges: bool = False,
+    dpi: int = 150,
+) -> Path:
+    """Draw a 2D map and write it as a PNG atomically.
+
+    Parameters
+    ----------
+    uv : (n, 2) float64, mm
+        Map coordinates.
+    F : (m, 3) int64
+        Triangles (the real surface triangles; holes stay empty).
+    path : str or Path
+        Output ``.png``.
+    values : (n,) or (m,) float, optional
+        Per-vertex values are Gouraud-shaded; per-triangle values are flat. ``None`` draws the
+        triangulation in light grey.
+    loops, loop_names : optional
+        Boundary loops (vertex indices) to outline; names are written at the loop centroid.
+    categorical : bool
+        Treat ``values`` as labels (discrete colours, no colour bar gradient).
+    """
+    plt = require("matplotlib.pyplot", "render", "drawing a map")
+    import matplotlib.tri as mtri
+
+    uv = np.asarray(uv, dtype=np.float64)
+    tri = mtri.Triangulation(uv[:, 0], uv[:, 1], np.asarray(F))
+    fig, ax = plt.subplots(figsize=(7.2, 6.4), constrained_layout=True)
+    if values is None:
+        ax.triplot(tri, color="0.75", lw=0.2)
+    else:
+        values = np.asarray(values, dtype=np.float64)
+        if categorical:
+            labels, inv = np.unique(values[np.isfinite(values)], return_inverse=True)
+            cm = plt.get_cmap("tab10", max(len(labels), 1))
+            v = np.full(values.shape, np.nan)
+            v[np.isfinite(values)] = inv
+            fvals = np.nanmax(v[np.asarray(F)], axis=1) if v.shape[0] == uv.shape[0] else v
+            pc = ax.tripcolor(tri, facecolors=fvals, cmap=cm, vmin=-0.5, vmax=len(labels) - 0.5)
+            cb = fig.colorbar(pc, ax=ax, ticks=np.arange(len(labels)), shrink=0.8)
+            cb.ax.set_yticklabels([LASC_NAMES.get(int(x), str(int(x))) for x in labels])
+        else:
+            shading = "gouraud" if values.shape[0] == uv.shape[0] else "flat"
+            kw = {"shading": shading} if shading == "gouraud" else {"facecolors": values}
+            pc = ax.tripcolor(tri, values, cmap=cmap, **kw) if shading == "gouraud" else ax.tripcolor(
+                tri, cmap=cmap, **kw)
+            cb = fig.colorbar(pc, ax=ax, shrink=0.8)
+        if colorbar_label:
+            cb.set_label(colorbar_label)
+        if edges:
+            ax.triplot(tri, color="k", lw=0.1, alpha=0.3)
+    for i, lp in enumerate(loops or []):
+        P = uv[np.r_[lp, lp[:1]]]
+        ax.plot(P[:, 0], P[:, 1], color="k", lw=1.2)
+        if loop_names and i < len(loop_names) and loop_names[i]:
+            c = uv[lp].mean(axis=0)
+            ax.text(c[0], c[1], loop_names[i], ha="center", va="center", fontsize=10, weight="bold",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})
+    ax.set_aspect("equal")
+    ax.set_xlabel("u (mm)")
+    ax.set_ylabel("v (mm)")
+    if title:
+        ax.set_title(title)
+
+    def writer(tmp: Path) -> None:
+        fig.savefig(tmp, dpi=dpi, format="png")
+
+    try:
+        return write_atomic(path, writer)
+    finally:
+        plt.close(fig)
