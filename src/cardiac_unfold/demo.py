@@ -27,9 +27,13 @@ def stage_phantoms(out: Path, summary: dict) -> None:
         path = write_mesh(mesh, out / "phantoms" / f"{name}.vtp")
         rep = inspect_mesh(mesh)
         write_json(out / "phantoms" / f"{name}_info.json", rep.to_dict())
-        rows[name] = {"file": str(path.relative_to(out)), "n_vertices": rep.n_vertices,
-                      "n_faces": rep.n_faces, "area_mm2": round(rep.area_mm2, 2),
-                      "n_loops": len(rep.loops)}
+        rows[name] = {
+            "file": str(path.relative_to(out)),
+            "n_vertices": rep.n_vertices,
+            "n_faces": rep.n_faces,
+            "area_mm2": round(rep.area_mm2, 2),
+            "n_loops": len(rep.loops),
+        }
     summary["phantoms"] = rows
 
 
@@ -52,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
             "seconds": round(time.perf_counter() - t0, 3),
             "warnings": [str(w.message) for w in caught],
         }
-        print(f"[demo] {stage.__name__.removeprefix('stage_'):<12} done in {time.perf_counter() - t0:.2f} s")
+        print(
+            f"[demo] {stage.__name__.removeprefix('stage_'):<12} done in {time.perf_counter() - t0:.2f} s"
+        )
     write_json(out / "summary.json", summary)
     print(f"[demo] wrote {out}/summary.json")
     print(json.dumps(summary["stages"], indent=1))

@@ -76,10 +76,15 @@ def test_bad_option_is_exit_2(capsys, small_mesh):
 
 
 def test_console_entry_points(small_mesh):
-    r = subprocess.run([sys.executable, "-m", "cardiac_unfold", "--help"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "cardiac_unfold", "--help"], capture_output=True, text=True
+    )
     assert r.returncode == 0 and "examples:" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "cardiac_unfold", "info", str(small_mesh) + ".missing"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "cardiac_unfold", "info", str(small_mesh) + ".missing"],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2
     assert r.stderr.startswith("error:") and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1

@@ -23,7 +23,9 @@ def grid(n=5, spacing=2.0):
 
 def octahedron():
     V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]) * 10
-    F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    F = np.array(
+        [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
+    )
     return V, F
 
 
@@ -86,9 +88,8 @@ def test_orient_faces_on_a_randomly_flipped_closed_surface():
 
 
 def test_non_orientable_surface_raises():
-    # a Möbius strip: 6 vertices, twisted band
-    t = np.linspace(0, 2 * np.pi, 6, endpoint=False)
-    V = np.r_[np.c_[np.cos(t), np.sin(t), np.full(6, -0.2)], np.c_[np.cos(t), np.sin(t), np.full(6, 0.2)]] * 10
+    # a Möbius strip: a band of 6 quads (bottom ring 0-5, top ring 6-11) closed with a twist;
+    # orientation is purely combinatorial, so no coordinates are needed
     F = []
     for i in range(6):
         j = (i + 1) % 6
@@ -129,3 +130,18 @@ def test_components_keep_largest_with_index_map():
     assert res.mesh.n_vertices == 16
     np.testing.assert_array_equal(res.mesh.point_data["source_id"], np.arange(16))
     np.testing.assert_array_equal(res.face_index, np.arange(F.shape[0]))
+
+
+def test_boundary_edges_match_boundary_loops():
+    from cardiac_unfold import phantoms
+
+    m = phantoms.hemisphere(n_vertices=1500)
+    be = topology.boundary_edges(m.F)
+    (lp,) = topology.boundary_loops(m.F, m.n_vertices)
+    ref = np.sort(np.stack([lp, np.roll(lp, -1)], axis=1), axis=1)
+    assert {tuple(e) for e in be.tolist()} == {tuple(e) for e in ref.tolist()}
+    topo = topology.edge_topology(m.F)
+    # Euler: V - E + F = 1 for a disc
+    assert m.n_vertices - topo.edges.shape[0] + m.n_faces == 1
+    he = topology.directed_edges(m.F)
+    np.testing.assert_array_equal(np.sort(he, axis=1), topo.edges[topo.half_to_edge])

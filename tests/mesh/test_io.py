@@ -126,8 +126,11 @@ def test_reading_does_not_modify_the_input(tmp_path):
         (b"this is not a mesh", ".vtp", "VTK could not read"),
         (b"this is not a mesh", ".ply", "not a PLY file"),
         (b"", ".vtk", "is empty"),
-        (b"# vtk DataFile Version 4.2\nx\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 0 1 0\n",
-         ".vtk", "no polygons"),
+        (
+            b"# vtk DataFile Version 4.2\nx\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 0 1 0\n",
+            ".vtk",
+            "no polygons",
+        ),
         (b"v 0 0 0\nv 1 0 0\n", ".obj", "no faces"),
     ],
 )

@@ -20,7 +20,9 @@ def parse_xyz(text: str, *, what: str = "point") -> np.ndarray:
     except ValueError:
         vals = np.empty(0)
     if vals.shape != (3,) or not np.isfinite(vals).all():
-        raise OptionError(f"{what} '{text}' is not X,Y,Z (three finite numbers in mm, comma separated)")
+        raise OptionError(
+            f"{what} '{text}' is not X,Y,Z (three finite numbers in mm, comma separated)"
+        )
     return vals
 
 
@@ -29,8 +31,12 @@ def formatter(prog):
 
 
 def add_units(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--units", choices=("mm", "cm", "m"), default="mm",
-                   help="unit of the input coordinates; converted to mm (default: mm)")
+    p.add_argument(
+        "--units",
+        choices=("mm", "cm", "m"),
+        default="mm",
+        help="unit of the input coordinates; converted to mm (default: mm)",
+    )
 
 
 def load(path: str, units: str = "mm"):

@@ -19,8 +19,12 @@ example:
 
 
 def add_parser(sub):
-    p = sub.add_parser("info", help="describe a mesh (counts, area, loops, arrays)",
-                       description=HELP, formatter_class=formatter)
+    p = sub.add_parser(
+        "info",
+        help="describe a mesh (counts, area, loops, arrays)",
+        description=HELP,
+        formatter_class=formatter,
+    )
     p.add_argument("mesh", metavar="MESH", help="mesh file (.vtk .vtp .vtu .ply .stl .obj)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
     add_units(p)
@@ -33,16 +37,23 @@ def format_report(path: str, r) -> str:
         f"  vertices      {r.n_vertices}",
         f"  triangles     {r.n_faces}",
         f"  area          {r.area_mm2:.1f} mm²",
-        "  bounding box  " + " × ".join(f"{hi - lo:.1f}" for lo, hi in zip(r.bbox_min_mm, r.bbox_max_mm))
+        "  bounding box  "
+        + " × ".join(f"{hi - lo:.1f}" for lo, hi in zip(r.bbox_min_mm, r.bbox_max_mm))
         + f" mm  (min {tuple(round(x, 1) for x in r.bbox_min_mm)}, max {tuple(round(x, 1) for x in r.bbox_max_mm)})",
         f"  components    {r.n_components}"
-        + (f"  (triangles: {', '.join(map(str, r.component_faces[:8]))})" if r.n_components > 1 else ""),
+        + (
+            f"  (triangles: {', '.join(map(str, r.component_faces[:8]))})"
+            if r.n_components > 1
+            else ""
+        ),
         f"  Euler char.   {r.euler_characteristic}",
         f"  boundary loops {len(r.loops)}",
     ]
     for i, lp in enumerate(r.loops):
         c = ", ".join(f"{x:.1f}" for x in lp.centroid_mm)
-        lines.append(f"    loop {i}: {lp.n_vertices} vertices, {lp.length_mm:.1f} mm, centroid ({c})")
+        lines.append(
+            f"    loop {i}: {lp.n_vertices} vertices, {lp.length_mm:.1f} mm, centroid ({c})"
+        )
     defects = {
         "non-manifold edges": r.n_nonmanifold_edges,
         "non-manifold vertices": r.n_nonmanifold_vertices,
@@ -56,7 +67,11 @@ def format_report(path: str, r) -> str:
     for kind, arrays in (("point", r.point_arrays), ("cell", r.cell_arrays)):
         for name, a in arrays.items():
             shape = "×".join(map(str, a["shape"]))
-            rng = f"[{a['min']:.6g}, {a['max']:.6g}]" if a["min"] is not None else "(no finite values)"
+            rng = (
+                f"[{a['min']:.6g}, {a['max']:.6g}]"
+                if a["min"] is not None
+                else "(no finite values)"
+            )
             nan = f", {a['n_nan']} NaN" if a.get("n_nan") else ""
             lines.append(f"  {kind} array   {name} {a['dtype']} {shape} {rng}{nan}")
     return "\n".join(lines)

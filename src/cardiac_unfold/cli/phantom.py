@@ -22,13 +22,25 @@ examples:
 def add_parser(sub):
     from cardiac_unfold.phantoms import PHANTOM_NAMES
 
-    p = sub.add_parser("phantom", help="write a synthetic shape with known geometry",
-                       description=HELP, formatter_class=formatter)
+    p = sub.add_parser(
+        "phantom",
+        help="write a synthetic shape with known geometry",
+        description=HELP,
+        formatter_class=formatter,
+    )
     p.add_argument("name", metavar="NAME", choices=PHANTOM_NAMES, help=", ".join(PHANTOM_NAMES))
-    p.add_argument("-o", "--output", required=True, metavar="FILE", help="output mesh (.vtp recommended)")
-    p.add_argument("--resolution", type=float, default=None,
-                   help="approximate vertex count (regular shapes, LV/RV) or edge length in mm (LA)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the irregular sampling (default 0)")
+    p.add_argument(
+        "-o", "--output", required=True, metavar="FILE", help="output mesh (.vtp recommended)"
+    )
+    p.add_argument(
+        "--resolution",
+        type=float,
+        default=None,
+        help="approximate vertex count (regular shapes, LV/RV) or edge length in mm (LA)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="random seed of the irregular sampling (default 0)"
+    )
     return p
 
 

@@ -114,8 +114,14 @@ def inspect_mesh(mesh: Mesh) -> MeshReport:
     loops: list[LoopInfo] = []
     try:
         for lp in topology.boundary_loops(F, mesh.n_vertices):
-            loops.append(LoopInfo(int(lp.size), topology.loop_length(V, lp),
-                                  tuple(float(c) for c in V[lp].mean(axis=0)), lp))
+            loops.append(
+                LoopInfo(
+                    int(lp.size),
+                    topology.loop_length(V, lp),
+                    tuple(float(c) for c in V[lp].mean(axis=0)),
+                    lp,
+                )
+            )
     except TopologyError:
         loops = []
     chi = int(used.sum()) - int(topo.edges.shape[0]) + int(F.shape[0])

@@ -52,14 +52,20 @@ def as_faces(F, n_vertices: int, *, name: str = "F") -> np.ndarray:
     if F.shape[0] == 0:
         raise MeshError(f"{name} is empty: the mesh has no triangles")
     if not np.issubdtype(F.dtype, np.integer):
-        if np.issubdtype(F.dtype, np.floating) and np.isfinite(F).all() and (F == np.round(F)).all():
+        if (
+            np.issubdtype(F.dtype, np.floating)
+            and np.isfinite(F).all()
+            and (F == np.round(F)).all()
+        ):
             F = F.astype(np.int64)
         else:
             raise MeshError(f"{name} has dtype {F.dtype}; expected integer vertex indices")
     F = F.astype(np.int64, copy=False)
     lo, hi = int(F.min()), int(F.max())
     if lo < 0:
-        raise MeshError(f"{name} has negative vertex index {lo}; indices must be in [0, {n_vertices})")
+        raise MeshError(
+            f"{name} has negative vertex index {lo}; indices must be in [0, {n_vertices})"
+        )
     if hi >= n_vertices:
         raise MeshError(
             f"{name} refers to vertex {hi} but the mesh has only {n_vertices} vertices;"

@@ -24,7 +24,9 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Triangle areas ``(m,)`` in mm² (3D) or signed areas for 2D ``V (n, 2)`` (positive = CCW)."""
     if V.shape[1] == 2:
         a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-        return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+        return 0.5 * (
+            (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        )
     return 0.5 * np.linalg.norm(face_normals(V, F, unit=False), axis=1)
 
 

@@ -60,7 +60,9 @@ def read_mesh(path, *, units: str = "mm") -> Mesh:
     if not path.exists():
         raise InputFileError(f"{path}: no such file")
     if path.is_dir():
-        raise InputFileError(f"{path} is a folder; expected a mesh file ({', '.join(MESH_SUFFIXES)})")
+        raise InputFileError(
+            f"{path} is a folder; expected a mesh file ({', '.join(MESH_SUFFIXES)})"
+        )
     suffix = _suffix(path)
     if suffix not in MESH_SUFFIXES:
         raise InputFileError(
@@ -80,7 +82,9 @@ def read_mesh(path, *, units: str = "mm") -> Mesh:
             raise
         raise type(exc)(f"{path}: {exc}") from exc
     except (ValueError, IndexError, UnicodeDecodeError, OSError) as exc:
-        raise InputFileError(f"{path}: cannot read as {suffix} mesh ({exc}); is the file complete?") from exc
+        raise InputFileError(
+            f"{path}: cannot read as {suffix} mesh ({exc}); is the file complete?"
+        ) from exc
     scale = UNIT_SCALE[units]
     if scale != 1.0:
         mesh = mesh.replace(V=mesh.V * scale)
@@ -119,8 +123,12 @@ def _vtk_read_quietly(path: Path):
     from vtkmodules.vtkIOLegacy import vtkGenericDataObjectReader
     from vtkmodules.vtkIOXML import vtkXMLPolyDataReader, vtkXMLUnstructuredGridReader
 
-    reader = {".vtp": vtkXMLPolyDataReader, ".vtu": vtkXMLUnstructuredGridReader,
-              ".vtk": vtkGenericDataObjectReader, ".stl": vtkSTLReader}[_suffix(path)]()
+    reader = {
+        ".vtp": vtkXMLPolyDataReader,
+        ".vtu": vtkXMLUnstructuredGridReader,
+        ".vtk": vtkGenericDataObjectReader,
+        ".stl": vtkSTLReader,
+    }[_suffix(path)]()
     vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
     previous = vtkOutputWindow.GetInstance()
     sink = vtkStringOutputWindow()
@@ -146,7 +154,9 @@ def _read_vtk(path: Path) -> Mesh:
     if "ERROR" in text or data is None:
         msgs = [ln.split("): ", 1)[1] for ln in text.splitlines() if "): " in ln]
         first = msgs[0].strip() if msgs else "unknown VTK error"
-        raise InputFileError(f"{path}: VTK could not read the file (truncated or corrupt?): {first[:160]}")
+        raise InputFileError(
+            f"{path}: VTK could not read the file (truncated or corrupt?): {first[:160]}"
+        )
     if isinstance(data, pv.MultiBlock):
         raise InputFileError(f"{path} holds a multi-block dataset; save a single surface")
     if not isinstance(data, pv.PolyData | pv.UnstructuredGrid):
@@ -165,7 +175,9 @@ def _read_vtk(path: Path) -> Mesh:
                 f"{path} holds {', '.join(others)} cells; expected a triangle surface"
                 " (extract the surface first, e.g. with pyvista's extract_surface)"
             )
-        offsets = np.asarray(data.offset if not hasattr(data, "cell_offsets") else data.cell_offsets)
+        offsets = np.asarray(
+            data.offset if not hasattr(data, "cell_offsets") else data.cell_offsets
+        )
         conn = np.asarray(data.cell_connectivity)
         sizes = np.diff(offsets)
         faces = np.insert(conn, offsets[:-1], sizes)  # VTK "padded" polygon layout
@@ -174,8 +186,11 @@ def _read_vtk(path: Path) -> Mesh:
             poly.cell_data[k] = v
         data = poly
     F = _polydata_triangles(data, path)
-    cdata = {k: v for k, v in _vtk_arrays(data.cell_data, data.n_cells).items()
-             if not k.startswith("vtkOriginal")}
+    cdata = {
+        k: v
+        for k, v in _vtk_arrays(data.cell_data, data.n_cells).items()
+        if not k.startswith("vtkOriginal")
+    }
     return Mesh(V, F, point_data=pdata, cell_data=_match_cells(cdata, F.shape[0]))
 
 
@@ -207,7 +222,9 @@ def _polydata_triangles(data, path: Path) -> np.ndarray:
             stacklevel=4,
         )
         if tri.n_points != data.n_points:
-            raise InputFileError(f"{path}: triangulation changed the vertex count; cannot keep vertex order")
+            raise InputFileError(
+                f"{path}: triangulation changed the vertex count; cannot keep vertex order"
+            )
         surf = tri
     F = np.asarray(surf.regular_faces, dtype=np.int64)
     if surf is not data and data.n_cells != F.shape[0]:
@@ -219,9 +236,22 @@ def _polydata_triangles(data, path: Path) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # PLY (ascii, binary little/big endian)
 _PLY_TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
-    "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 
 
@@ -232,7 +262,7 @@ def _read_ply(path: Path) -> Mesh:
         raise InputFileError(f"{path}: not a PLY file (no 'ply' magic or no 'end_header')")
     nl = raw.find(b"\n", end)
     header = raw[:end].decode("latin-1").splitlines()
-    body = raw[nl + 1:]
+    body = raw[nl + 1 :]
     fmt = None
     elements = []  # [name, count, [(prop, dtype) | ("list", cnt_t, item_t, name)]]
     for line in header:
@@ -262,7 +292,7 @@ def _read_ply(path: Path) -> Mesh:
         for name, count, props in elements:
             if all(p[0] != "list" for p in props):
                 k = len(props)
-                vals = np.asarray(tokens[pos:pos + k * count], dtype=np.float64)
+                vals = np.asarray(tokens[pos : pos + k * count], dtype=np.float64)
                 if vals.size != k * count:
                     raise InputFileError(f"{path}: PLY file is truncated in element '{name}'")
                 vals = vals.reshape(count, k)
@@ -275,15 +305,21 @@ def _read_ply(path: Path) -> Mesh:
                     row = {}
                     for p in props:
                         if p[0] == "list":
-                            c = int(tokens[pos]); pos += 1  # noqa: E702
-                            row[p[3]] = [int(t) for t in tokens[pos:pos + c]]
+                            c = int(tokens[pos])
+                            pos += 1  # noqa: E702
+                            row[p[3]] = [int(t) for t in tokens[pos : pos + c]]
                             pos += c
                         else:
-                            row[p[0]] = float(tokens[pos]); pos += 1  # noqa: E702
+                            row[p[0]] = float(tokens[pos])
+                            pos += 1  # noqa: E702
                     lists.append(row)
                 for p in props:
                     key = p[3] if p[0] == "list" else p[0]
-                    cols[key] = [r[key] for r in lists] if p[0] == "list" else np.asarray([r[key] for r in lists])
+                    cols[key] = (
+                        [r[key] for r in lists]
+                        if p[0] == "list"
+                        else np.asarray([r[key] for r in lists])
+                    )
             if name == "vertex":
                 verts = cols
             elif name == "face":
@@ -310,7 +346,11 @@ def _read_ply(path: Path) -> Mesh:
     V = np.stack([verts.pop("x"), verts.pop("y"), verts.pop("z")], axis=1).astype(np.float64)
     if faces is None:
         raise InputFileError(f"{path}: PLY file has no faces: not a surface mesh")
-    key = "vertex_indices" if "vertex_indices" in faces else ("vertex_index" if "vertex_index" in faces else None)
+    key = (
+        "vertex_indices"
+        if "vertex_indices" in faces
+        else ("vertex_index" if "vertex_index" in faces else None)
+    )
     if key is None:
         raise InputFileError(f"{path}: PLY faces have no vertex_indices list")
     F = faces.pop(key)
@@ -350,7 +390,9 @@ def _read_ply_binary_lists(body, pos, count, props, endian, path):
                 pos += cdt.itemsize
                 if pos + c * idt.itemsize > len(body):
                     raise InputFileError(f"{path}: PLY file is truncated in the face list")
-                cols[p[3]].append(np.frombuffer(body, dtype=idt, count=c, offset=pos).astype(np.int64))
+                cols[p[3]].append(
+                    np.frombuffer(body, dtype=idt, count=c, offset=pos).astype(np.int64)
+                )
                 pos += c * idt.itemsize
             else:
                 dt = np.dtype(endian + p[1])
@@ -427,19 +469,35 @@ def _ply_columns(arrays: dict) -> list[tuple[str, np.ndarray]]:
     return cols
 
 
-_NP_TO_PLY = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int", "u4": "uint",
-              "f4": "float", "f8": "double"}
+_NP_TO_PLY = {
+    "i1": "char",
+    "u1": "uchar",
+    "i2": "short",
+    "u2": "ushort",
+    "i4": "int",
+    "u4": "uint",
+    "f4": "float",
+    "f8": "double",
+}
 
 
 def _write_ply(mesh: Mesh, path: Path) -> None:
-    vcols = [("x", mesh.V[:, 0]), ("y", mesh.V[:, 1]), ("z", mesh.V[:, 2])] + _ply_columns(dict(mesh.point_data))
+    vcols = [("x", mesh.V[:, 0]), ("y", mesh.V[:, 1]), ("z", mesh.V[:, 2])] + _ply_columns(
+        dict(mesh.point_data)
+    )
     fcols = _ply_columns(dict(mesh.cell_data))
-    head = ["ply", "format binary_little_endian 1.0", "comment cardiac-unfold (coordinates in mm)",
-            f"element vertex {mesh.n_vertices}"]
+    head = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment cardiac-unfold (coordinates in mm)",
+        f"element vertex {mesh.n_vertices}",
+    ]
     vdt = np.dtype([(n, "<" + a.dtype.str[1:]) for n, a in vcols])
     head += [f"property {_NP_TO_PLY[vdt[n].str[1:]]} {n}" for n, _ in vcols]
     head += [f"element face {mesh.n_faces}", "property list uchar int vertex_indices"]
-    fdt = np.dtype([("n", "u1"), ("v", "<i4", (3,))] + [(n, "<" + a.dtype.str[1:]) for n, a in fcols])
+    fdt = np.dtype(
+        [("n", "u1"), ("v", "<i4", (3,))] + [(n, "<" + a.dtype.str[1:]) for n, a in fcols]
+    )
     head += [f"property {_NP_TO_PLY[fdt[n].str[1:]]} {n}" for n, _ in fcols]
     head.append("end_header")
     va = np.empty(mesh.n_vertices, dtype=vdt)
@@ -527,6 +585,7 @@ def write_mesh(mesh: Mesh, path, *, overwrite: bool = True) -> Path:
             CardiacUnfoldWarning,
             stacklevel=2,
         )
+
     def writer(tmp: Path) -> None:
         if suffix == ".ply":
             _write_ply(mesh, tmp)
@@ -552,6 +611,9 @@ def write_atomic(path, writer) -> Path:
     os.close(fd)
     try:
         writer(Path(tmp))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file normal permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -560,5 +622,12 @@ def write_atomic(path, writer) -> Path:
     return path
 
 
-__all__ = ["read_mesh", "write_mesh", "write_atomic", "to_pyvista", "MESH_SUFFIXES", "CardiacUnfoldWarning",
-           "MeshError"]
+__all__ = [
+    "read_mesh",
+    "write_mesh",
+    "write_atomic",
+    "to_pyvista",
+    "MESH_SUFFIXES",
+    "CardiacUnfoldWarning",
+    "MeshError",
+]

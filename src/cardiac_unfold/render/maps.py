@@ -69,8 +69,11 @@ def plot_map(
         else:
             shading = "gouraud" if values.shape[0] == uv.shape[0] else "flat"
             kw = {"shading": shading} if shading == "gouraud" else {"facecolors": values}
-            pc = ax.tripcolor(tri, values, cmap=cmap, **kw) if shading == "gouraud" else ax.tripcolor(
-                tri, cmap=cmap, **kw)
+            pc = (
+                ax.tripcolor(tri, values, cmap=cmap, **kw)
+                if shading == "gouraud"
+                else ax.tripcolor(tri, cmap=cmap, **kw)
+            )
             cb = fig.colorbar(pc, ax=ax, shrink=0.8)
         if colorbar_label:
             cb.set_label(colorbar_label)
@@ -81,8 +84,16 @@ def plot_map(
         ax.plot(P[:, 0], P[:, 1], color="k", lw=1.2)
         if loop_names and i < len(loop_names) and loop_names[i]:
             c = uv[lp].mean(axis=0)
-            ax.text(c[0], c[1], loop_names[i], ha="center", va="center", fontsize=10, weight="bold",
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})
+            ax.text(
+                c[0],
+                c[1],
+                loop_names[i],
+                ha="center",
+                va="center",
+                fontsize=10,
+                weight="bold",
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+            )
     ax.set_aspect("equal")
     ax.set_xlabel("u (mm)")
     ax.set_ylabel("v (mm)")

@@ -38,9 +38,16 @@ def render_surface(
     poly = to_pyvista(mesh)
     kw = {}
     if scalars is not None:
-        kw = dict(scalars=scalars, cmap=cmap, categories=categorical,
-                  scalar_bar_args={"title": scalar_bar_title or scalars, "color": "black",
-                                   "n_labels": 5 if not categorical else 0})
+        kw = dict(
+            scalars=scalars,
+            cmap=cmap,
+            categories=categorical,
+            scalar_bar_args={
+                "title": scalar_bar_title or scalars,
+                "color": "black",
+                "n_labels": 5 if not categorical else 0,
+            },
+        )
         if categorical:
             kw["n_colors"] = int(len(np.unique(mesh.point_data[scalars])))
     else:

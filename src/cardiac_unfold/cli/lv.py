@@ -1,0 +1,206 @@
+"""``cardiac-unfold lv LV_MESH --rv RV_MESH -o OUT``: the LV AHA bull's-eye (Ma et al. 2012)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cardiac_unfold.cli._common import add_units, check_output, formatter, load, write_json
+from cardiac_unfold.errors import OptionError
+from cardiac_unfold.mesh import write_mesh
+from cardiac_unfold.unfold.aha import DEFAULT_APEX_CAP
+
+HELP = """\
+Map an LV surface onto the AHA bull's-eye (Ma et al. 2012 §2.1): long axis by PCA, a cubic
+Bezier centre curve from the apex to the mitral centre, the two RV insertions in every
+cross-section, and a warp that puts the septum on 120° between them. OUT is the LV surface with
+point arrays aha_segment (1-16, or 1-17 with --segments 17), bullseye (unit disc: apex at the
+centre, base at radius 1, anterior up, septum left, inferior down, lateral right) and
+source_id, plus every input array.
+
+Input: an LV surface and a separate RV surface (--rv), or one biventricular surface with a
+per-vertex class array (--labels): the LV (RV) is every triangle whose three vertices carry
+--lv-label (--rv-label). Label volumes are not read yet (their surface extraction is another
+command's job). Both surfaces must be in one right-handed patient frame (LPS or RAS): a mirrored
+mesh swaps anterior and inferior.
+
+examples:
+  cardiac-unfold lv heart_endo_lv.ply --rv heart_endo_rv.ply -o lv_bullseye.vtp \\
+      --segments 17 --png bullseye.png --json bullseye.json
+  cardiac-unfold lv heart.vtp --labels class --lv-label 3 --rv-label 4 -o lv.vtp --png be.png
+  cardiac-unfold lv lv.vtp --rv rv.vtp -o lv.vtp --png scar.png --color scar --json segments.json
+"""
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "lv",
+        help="LV AHA bull's-eye (16/17 segments) from LV + RV surfaces",
+        description=HELP,
+        formatter_class=formatter,
+    )
+    p.add_argument(
+        "mesh", metavar="LV_MESH", help="LV surface, or a biventricular surface with --labels"
+    )
+    p.add_argument("--rv", metavar="RV_MESH", help="RV surface (separate file)")
+    p.add_argument(
+        "--labels",
+        metavar="ARRAY",
+        help="point array of LV_MESH holding per-vertex classes (e.g. 'class')",
+    )
+    p.add_argument(
+        "--lv-label",
+        type=int,
+        default=3,
+        metavar="K",
+        help="class of the LV surface with --labels (default: 3, Cobiveco's LV endocardium)",
+    )
+    p.add_argument(
+        "--rv-label",
+        type=int,
+        default=4,
+        metavar="K",
+        help="class of the RV surface with --labels (default: 4, Cobiveco's RV endocardium)",
+    )
+    p.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help="output mesh (.vtp recommended)"
+    )
+    p.add_argument(
+        "--segments",
+        type=int,
+        choices=(16, 17),
+        default=16,
+        help="AHA model: 16, or 17 with the apical cap (default: 16)",
+    )
+    p.add_argument(
+        "--radius",
+        choices=("arclength", "bezier_t"),
+        default="arclength",
+        help="bull's-eye radius: normalised arc length along the centre curve (default;"
+        " rings are equal thirds of the long axis) or the raw Bezier parameter",
+    )
+    p.add_argument(
+        "--sections",
+        type=int,
+        default=24,
+        metavar="N",
+        help="cross-sections cut along the long axis (default: 24)",
+    )
+    p.add_argument(
+        "--apex-cap",
+        type=float,
+        default=DEFAULT_APEX_CAP,
+        metavar="R",
+        help="radius of segment 17 as a fraction of the bull's-eye radius (default: 1/16)",
+    )
+    p.add_argument(
+        "--max-rv-gap",
+        type=float,
+        default=30.0,
+        metavar="MM",
+        help="largest allowed distance between RV and LV in mm (default: 30)",
+    )
+    p.add_argument("--png", metavar="FILE", help="draw the bull's-eye plot (needs matplotlib)")
+    p.add_argument(
+        "--color",
+        metavar="ARRAY",
+        help="per-vertex point array to shade on the plot and average per segment",
+    )
+    p.add_argument(
+        "--color-label", metavar="TEXT", help="colour-bar label (default: the array name)"
+    )
+    p.add_argument("--title", metavar="TEXT", help="plot title")
+    p.add_argument(
+        "--json",
+        metavar="FILE",
+        help="landmarks, axis, scale, insertions and per-segment counts/areas/means",
+    )
+    add_units(p)
+    return p
+
+
+def _inputs(args):
+    from cardiac_unfold.unfold.lv import select_label
+
+    if args.labels and args.rv:
+        raise OptionError("--rv and --labels exclude each other: give an RV file or a class array")
+    mesh = load(args.mesh, args.units)
+    if args.labels:
+        if args.lv_label == args.rv_label:
+            raise OptionError(
+                f"--lv-label and --rv-label are both {args.lv_label}; they must differ"
+            )
+        return select_label(mesh, args.labels, args.lv_label), select_label(
+            mesh, args.labels, args.rv_label
+        )
+    if not args.rv:
+        raise OptionError(
+            "no RV given: pass --rv RV_MESH, or --labels ARRAY for a biventricular mesh"
+        )
+    return mesh, load(args.rv, args.units)
+
+
+def _color_values(mesh, name):
+    if name not in mesh.point_data:
+        have = (
+            ", ".join(k for k in mesh.point_data if k not in ("aha_segment", "bullseye")) or "none"
+        )
+        raise OptionError(
+            f"--color {name}: the LV mesh has no such point array (point arrays: {have})"
+        )
+    v = np.asarray(mesh.point_data[name])
+    if v.ndim != 1 or v.dtype.kind not in "biuf":
+        raise OptionError(
+            f"--color {name}: expected one number per vertex, got shape {v.shape} {v.dtype}"
+        )
+    return v.astype(np.float64)
+
+
+def run(args) -> int:
+    from cardiac_unfold.unfold.lv import bullseye
+
+    for path in (args.output, args.png, args.json):
+        if path:
+            check_output(path)
+    lv, rv = _inputs(args)
+    values = _color_values(lv, args.color) if args.color else None
+    res = bullseye(
+        lv,
+        rv,
+        segments=args.segments,
+        radius=args.radius,
+        n_sections=args.sections,
+        apex_cap=args.apex_cap,
+        max_rv_gap_mm=args.max_rv_gap,
+    )
+    write_mesh(res.mesh, args.output)
+    if args.png:
+        from cardiac_unfold.render.bullseye import plot_bullseye
+
+        plot_bullseye(
+            res,
+            args.png,
+            values=values,
+            values_label=args.color_label or args.color,
+            title=args.title,
+        )
+    if args.json:
+        d = res.to_dict()
+        d["input"] = {
+            "lv": args.mesh,
+            "rv": args.rv,
+            "labels": args.labels,
+            "lv_label": args.lv_label if args.labels else None,
+            "rv_label": args.rv_label if args.labels else None,
+            "units": args.units,
+        }
+        if values is not None:
+            d["color"] = args.color
+            d["segment_statistics"] = res.statistics(values)
+        write_json(args.json, d)
+    n_valid = int(res.section_valid.sum())
+    print(
+        f"wrote {args.output}: {res.mesh.n_vertices} vertices, AHA {res.segments} segments;"
+        f" apex-mitral {res.mm_per_unit:.1f} mm, RV insertions from {n_valid}"
+        f" of {res.section_valid.size} sections"
+    )
+    return 0

@@ -1,0 +1,999 @@
+"""3D↔2D point location on a triangle surface and its unfold.
+
+* :class:`SurfaceLocator` — exact closest point on a 3D triangle surface (mm) for many queries.
+* :class:`PlanarLocator` — which triangle of a 2D map contains a 2D point, with barycentrics.
+* :class:`UnfoldMap` — the one transform object per unfold: ``to_uv`` (3D → 2D) and ``to_xyz``
+  (2D → 3D), built from an output of ``cardiac-unfold la`` (point array ``uv``) or ``lv``
+  (point array ``bullseye``).
+* :func:`locate` / :func:`locate_planar` — one-off versions (expensive setup lives in the classes,
+  as potpourri3d's ``MeshHeatMethodDistanceSolver`` beside ``compute_distance``).
+
+How the 3D search is exact
+--------------------------
+Every triangle is covered by *cover points* — its centroid, or for a triangle larger than the
+others the centroids of a regular ``s × s`` subdivision — so that every point of triangle ``f``
+lies within ``eps`` (one radius for the whole mesh) of a cover point of ``f``. A scipy ``cKDTree``
+over the cover points gives, for a query ``q``, its ``k`` nearest cover points at distances
+``d_1 ≤ … ≤ d_k``; the exact point–triangle distance (Ericson's region test) is evaluated for the
+triangles they belong to. A triangle with no cover point among those ``k`` has all of its cover
+points at distance ``≥ d_k``, hence every one of its points at distance ``≥ d_k − eps``. So if the
+best exact distance found is ``≤ d_k − eps`` it is the global minimum; only queries where this bound
+does not hold are searched again with a larger ``k`` (up to every cover point, i.e. brute force).
+Large triangles therefore do not loosen the bound for the small ones, which a bound based on the
+largest centroid-to-vertex radius would.
+
+Work is saved without weakening the proof: a candidate whose triangle is provably no closer than
+the best so far (``d_j −`` its own cover radius ``≥`` best) is not evaluated, and a later round
+evaluates only cover points not seen before (every cover point closer than the previous ``d_k``
+was among the previous ``k``).
+
+References
+----------
+C. Ericson, *Real-Time Collision Detection*, Morgan Kaufmann 2005, §5.1.5 "Closest point on
+triangle to point".
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from cardiac_unfold.errors import MeshError, OptionError
+from cardiac_unfold.mapping.transfer import interpolate
+from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
+from cardiac_unfold.mesh.geometry import face_areas
+
+__all__ = [
+    "SurfaceHit",
+    "PlanarHit",
+    "SurfaceLocator",
+    "PlanarLocator",
+    "UnfoldMap",
+    "UVMapping",
+    "XYZMapping",
+    "locate",
+    "locate_planar",
+    "closest_point_on_triangles",
+]
+
+#: pairs (query, candidate triangle) evaluated at once; bounds temporary memory to a few MB
+_PAIRS_PER_CHUNK = 1 << 16
+#: queries sent to the KD-tree at once (its output is (chunk, k))
+_QUERIES_PER_TREE_CALL = 1 << 17
+#: first number of nearest cover points looked at
+_K0 = 8
+#: threads for the exact evaluation (numpy releases the GIL); the KD-tree uses workers=-1
+_THREADS = min(4, os.cpu_count() or 1)
+
+
+# ------------------------------------------------------------------------------------------------
+# results
+@dataclass(frozen=True)
+class SurfaceHit:
+    """Closest points on a 3D surface.
+
+    Attributes
+    ----------
+    face : (k,) int64
+        Triangle holding the closest point; −1 where the query is farther than ``max_distance_mm``.
+    bary : (k, 3) float64
+        Barycentric coordinates of the closest point in ``F[face]`` (sum 1, each in [0, 1]); NaN
+        where ``face`` is −1.
+    point : (k, 3) float64, mm
+        The closest point; NaN where ``face`` is −1.
+    distance_mm : (k,) float64, mm
+        Distance from the query to ``point``; NaN where ``face`` is −1.
+    """
+
+    face: np.ndarray
+    bary: np.ndarray
+    point: np.ndarray
+    distance_mm: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanarHit:
+    """Triangles of a 2D map containing 2D points.
+
+    Attributes
+    ----------
+    face : (k,) int64
+        Triangle containing the point; −1 outside the map (outside its boundary or in a hole).
+    bary : (k, 3) float64
+        Barycentric coordinates in ``F[face]``; NaN where ``face`` is −1.
+    """
+
+    face: np.ndarray
+    bary: np.ndarray
+
+
+@dataclass(frozen=True)
+class UVMapping:
+    """3D points moved onto the 2D map (unpacks as ``uv, face, distance_mm = ...``).
+
+    Attributes
+    ----------
+    uv : (k, 2) float64
+        Map position of the closest surface point, in the map's unit (mm for ``la``, the unit
+        disc for ``lv``); NaN where ``face`` is −1.
+    face : (k,) int64
+        Triangle of the closest point; −1 beyond ``max_distance_mm``.
+    distance_mm : (k,) float64, mm
+        Distance from the query to the surface; NaN where ``face`` is −1.
+    """
+
+    uv: np.ndarray
+    face: np.ndarray
+    distance_mm: np.ndarray
+
+    def __iter__(self):
+        return iter((self.uv, self.face, self.distance_mm))
+
+
+@dataclass(frozen=True)
+class XYZMapping:
+    """2D map points moved onto the 3D surface (unpacks as ``xyz, face = ...``).
+
+    Attributes
+    ----------
+    xyz : (k, 3) float64, mm
+        Surface point; NaN where ``face`` is −1 (outside the map).
+    face : (k,) int64
+        Triangle containing the map point; −1 outside the map or in a hole.
+    """
+
+    xyz: np.ndarray
+    face: np.ndarray
+
+    def __iter__(self):
+        return iter((self.xyz, self.face))
+
+
+# ------------------------------------------------------------------------------------------------
+# validation helpers
+def _as_points(P, dim: int, name: str) -> np.ndarray:
+    try:
+        P = np.asarray(P, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{name} is not numeric: {exc}; expected a (k, {dim}) array") from exc
+    if P.ndim == 1 and P.shape == (dim,):
+        P = P[None, :]
+    if P.ndim != 2 or P.shape[1] != dim:
+        raise MeshError(f"{name} has shape {P.shape}; expected (k, {dim}) coordinates")
+    bad = ~np.isfinite(P).all(axis=1)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise MeshError(
+            f"{name} has {idx.size} rows with NaN or inf (first: {idx[:5].tolist()});"
+            " remove them first"
+        )
+    return np.ascontiguousarray(P)
+
+
+def _as_uv(uv, n: int, name: str = "uv") -> np.ndarray:
+    try:
+        uv = np.asarray(uv, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{name} is not numeric: {exc}; expected an (n, 2) array") from exc
+    if uv.ndim == 2 and uv.shape[1] == 3 and uv.shape[0] and np.all(uv[:, 2] == uv[0, 2]):
+        uv = uv[:, :2]  # VTK often stores 2D coordinates with a constant third component
+    if uv.ndim != 2 or uv.shape[1] != 2:
+        raise MeshError(
+            f"{name} has shape {uv.shape}; expected (n, 2) map coordinates, one row per vertex"
+        )
+    if uv.shape[0] != n:
+        raise MeshError(f"{name} has {uv.shape[0]} rows but the mesh has {n} vertices")
+    bad = ~np.isfinite(uv).all(axis=1)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise MeshError(
+            f"{name} has {idx.size} vertices with NaN or inf map coordinates"
+            f" (first: {idx[:5].tolist()});"
+            " every vertex of the unfold needs a 2D position"
+        )
+    return np.ascontiguousarray(uv)
+
+
+def _check_max_distance(max_distance_mm) -> float:
+    if max_distance_mm is None:
+        return np.inf
+    try:
+        d = float(max_distance_mm)
+    except (TypeError, ValueError) as exc:
+        raise OptionError(f"max_distance_mm={max_distance_mm!r} is not a number") from exc
+    if not d >= 0:
+        raise OptionError(
+            f"max_distance_mm={max_distance_mm!r}; expected a distance ≥ 0 mm (or None)"
+        )
+    return d
+
+
+# ------------------------------------------------------------------------------------------------
+# exact closest point on a triangle, vectorised over (query, triangle) pairs
+def _ericson(apx, apy, apz, abx, aby, abz, acx, acy, acz, aa, abac, acac, inv_gram):
+    """Closest point of each pair: parameters (v, w) with point = a + v·ab + w·ac, and the squared
+    distance. Inputs are (N,) arrays; ``ap = p - a``. Region order follows Ericson exactly
+    (vertex A, vertex B, edge AB, vertex C, edge AC, edge BC, interior), so every pair lands in
+    exactly one region; later assignments below have higher precedence."""
+    d1 = abx * apx
+    d1 += aby * apy
+    d1 += abz * apz
+    d2 = acx * apx
+    d2 += acy * apy
+    d2 += acz * apz
+    d3 = d1 - aa  # ab·bp
+    d4 = d2 - abac  # ac·bp
+    d5 = d1 - abac  # ab·cp
+    d6 = d2 - acac  # ac·cp
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        # interior: va + vb + vc equals the Gram determinant |ab × ac|², precomputed per triangle
+        v = vb * inv_gram
+        w = vc * inv_gram
+        # edge BC
+        e43 = d4 - d3
+        e56 = d5 - d6
+        m = (va <= 0) & (e43 >= 0) & (e56 >= 0)
+        if m.any():
+            t = e43[m] / (e43[m] + e56[m])
+            v[m] = 1.0 - t
+            w[m] = t
+        # edge AC
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        if m.any():
+            v[m] = 0.0
+            w[m] = d2[m] / (d2[m] - d6[m])
+        # vertex C
+        m = (d6 >= 0) & (d5 <= d6)
+        v[m] = 0.0
+        w[m] = 1.0
+        # edge AB
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        if m.any():
+            v[m] = d1[m] / (d1[m] - d3[m])
+            w[m] = 0.0
+        # vertex B
+        m = (d3 >= 0) & (d4 <= d3)
+        v[m] = 1.0
+        w[m] = 0.0
+        # vertex A
+        m = (d1 <= 0) & (d2 <= 0)
+        v[m] = 0.0
+        w[m] = 0.0
+    dx = apx - v * abx - w * acx
+    dy = apy - v * aby - w * acy
+    dz = apz - v * abz - w * acz
+    dist2 = dx * dx
+    dist2 += dy * dy
+    dist2 += dz * dz
+    return v, w, dist2
+
+
+class _TriangleTable:
+    """Per-triangle constants for the closest-point kernel, stored column-wise for fast gathers."""
+
+    def __init__(self, V: np.ndarray, F: np.ndarray):
+        a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+        ab, ac = b - a, c - a
+        aa = np.einsum("ij,ij->i", ab, ab)
+        cc = np.einsum("ij,ij->i", ac, ac)
+        abac = np.einsum("ij,ij->i", ab, ac)
+        gram = aa * cc - abac * abac
+        # A degenerate (collinear) triangle is the segment between its two farthest vertices. It is
+        # stored as the triangle (a, b, b) on that segment, for which Ericson's test never reaches
+        # the interior branch; ``order`` maps the stored corners back to the face's own corners.
+        ln = np.stack(
+            [np.einsum("ij,ij->i", c - b, c - b), cc, aa], axis=1
+        )  # opposite corner 0,1,2
+        scale = np.maximum(aa * cc, np.finfo(float).tiny)
+        degen = gram <= 1e-24 * scale
+        order = np.tile(np.array([0, 1, 2], dtype=np.int64), (F.shape[0], 1))
+        if degen.any():
+            opp = np.argmax(ln[degen], axis=1)  # the longest edge is opposite this corner
+            i0 = (opp + 1) % 3
+            i1 = (opp + 2) % 3
+            order[degen] = np.stack([i0, i1, opp], axis=1)
+            rows = np.flatnonzero(degen)
+            P0 = V[F[rows, i0]]
+            P1 = V[F[rows, i1]]
+            a[rows] = P0
+            ab[rows] = P1 - P0
+            ac[rows] = P1 - P0
+            aa[rows] = cc[rows] = abac[rows] = np.einsum("ij,ij->i", ab[rows], ab[rows])
+        with np.errstate(divide="ignore"):
+            inv_gram = np.where(degen, 0.0, 1.0 / np.where(degen, 1.0, gram))
+        self.cols = tuple(
+            np.ascontiguousarray(x)
+            for x in (
+                a[:, 0],
+                a[:, 1],
+                a[:, 2],
+                ab[:, 0],
+                ab[:, 1],
+                ab[:, 2],
+                ac[:, 0],
+                ac[:, 1],
+                ac[:, 2],
+                aa,
+                abac,
+                cc,
+                inv_gram,
+            )
+        )
+        self.order = order
+        self.degenerate = degen
+
+    def closest(self, Q: tuple[np.ndarray, ...], rows: np.ndarray | None, faces: np.ndarray):
+        """Exact closest point of query ``rows[i]`` on triangle ``faces[i]``: (v, w, dist2).
+
+        ``Q`` holds the query coordinates as three contiguous columns (1D gathers are fast)."""
+        ax, ay, az, abx, aby, abz, acx, acy, acz, aa, abac, acac, ig = (
+            np.take(col, faces) for col in self.cols
+        )
+        qx, qy, qz = Q if rows is None else (np.take(c, rows) for c in Q)
+        return _ericson(qx - ax, qy - ay, qz - az, abx, aby, abz, acx, acy, acz, aa, abac, acac, ig)
+
+    def point(self, faces: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+        c = self.cols
+        out = np.empty((faces.shape[0], 3))
+        for i in range(3):
+            out[:, i] = np.take(c[i], faces) + v * np.take(c[3 + i], faces)
+            out[:, i] += w * np.take(c[6 + i], faces)
+        return out
+
+    def bary(self, faces: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Barycentrics in the face's own corner order from the stored (v, w)."""
+        out = np.stack([np.maximum(1.0 - v - w, 0.0), v, w], axis=1)  # 1 - v - w ≥ −1 ulp
+        dg = self.degenerate[faces]
+        if dg.any():
+            # a degenerate face is stored as (a, b, b) on its longest edge, with corners
+            # ``order`` = (i0, i1, opposite) of the face: weights (1 - v - w, v + w, 0)
+            o = self.order[faces[dg]]
+            s = out[dg]
+            fix = np.zeros_like(s)
+            np.put_along_axis(fix, o[:, :2], np.stack([s[:, 0], s[:, 1] + s[:, 2]], axis=1), axis=1)
+            out[dg] = fix
+        return out
+
+
+def closest_point_on_triangles(P, A, B, C) -> tuple[np.ndarray, np.ndarray]:
+    """Exact closest point on triangle ``(A[i], B[i], C[i])`` to ``P[i]``, vectorised (Ericson).
+
+    Parameters
+    ----------
+    P, A, B, C : (N, 3) float64, mm
+
+    Returns
+    -------
+    point : (N, 3) float64, mm
+    distance_mm : (N,) float64, mm
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A, B, C = [[0, 0, 0.0]], [[1, 0, 0.0]], [[0, 1, 0.0]]
+    >>> p, d = closest_point_on_triangles([[0.2, 0.2, 1.0]], A, B, C)
+    >>> p.round(12).tolist(), d.tolist()
+    ([[0.2, 0.2, 0.0]], [1.0])
+    """
+    P = _as_points(P, 3, "P")
+    A, B, C = (_as_points(X, 3, n) for X, n in ((A, "A"), (B, "B"), (C, "C")))
+    N = P.shape[0]
+    if not (A.shape[0] == B.shape[0] == C.shape[0] == N):
+        raise MeshError(
+            f"P, A, B, C have {N}, {A.shape[0]}, {B.shape[0]}, {C.shape[0]} rows; expected equal"
+        )
+    V = np.concatenate([A, B, C])
+    F = np.arange(3 * N).reshape(3, N).T
+    tab = _TriangleTable(V, F)
+    faces = np.arange(N)
+    v, w, d2 = tab.closest((P[:, 0], P[:, 1], P[:, 2]), None, faces)
+    return tab.point(faces, v, w), np.sqrt(d2)
+
+
+# ------------------------------------------------------------------------------------------------
+def _cover_points(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Cover points of every triangle and the cover radius ``eps`` (mm).
+
+    Every point of triangle f lies within ``eps`` of one of f's cover points: a triangle whose
+    centroid-to-vertex radius r ≤ eps is covered by its centroid; a larger one is split into the
+    s² congruent sub-triangles of a regular s-subdivision (s = ⌈r / eps⌉), each scaled by 1/s, whose
+    centroids are within r / s ≤ eps of every point of their sub-triangle."""
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    cen = (a + b + c) / 3.0
+    r = np.sqrt(np.max(np.stack([((x - cen) ** 2).sum(1) for x in (a, b, c)], axis=1), axis=1))
+    m = F.shape[0]
+    rmax = float(r.max())
+    eps = rmax
+    if rmax > 0:
+        # the smallest radius (from a few quantiles) that keeps the cover within 1.5 points per face
+        for q in (0.95, 0.99):
+            cand = float(np.quantile(r, q))
+            if cand <= 0:
+                continue
+            s = np.ceil(r / cand)
+            if (s * s).sum() <= 1.5 * m and cand < eps:
+                eps = cand
+                break
+    s = (
+        np.ones(m, dtype=np.int64)
+        if eps <= 0
+        else np.maximum(np.ceil(r / eps - 1e-12), 1).astype(np.int64)
+    )
+    pts = [cen[s == 1]]
+    owner = [np.flatnonzero(s == 1)]
+    for sv in np.unique(s[s > 1]):  # a handful of subdivision levels; vectorised over faces in each
+        rows = np.flatnonzero(s == sv)
+        i, j = np.meshgrid(np.arange(sv), np.arange(sv), indexing="ij")
+        up = (i + j) <= sv - 1
+        dn = (i + j) <= sv - 2
+        beta = np.concatenate([(i[up] + 1 / 3) / sv, (i[dn] + 2 / 3) / sv])
+        gamma = np.concatenate([(j[up] + 1 / 3) / sv, (j[dn] + 2 / 3) / sv])
+        P = (
+            a[rows, None, :]
+            + beta[None, :, None] * (b - a)[rows, None, :]
+            + gamma[None, :, None] * (c - a)[rows, None, :]
+        )
+        pts.append(P.reshape(-1, 3))
+        owner.append(np.repeat(rows, beta.size))
+    # a tiny relative margin so that rounding in the bounds can never prove a wrong answer
+    margin = 1e-12 * float(np.abs(V).max() + 1.0)
+    owner = np.concatenate(owner).astype(np.int64)
+    own_rad = (r / s)[owner] * (1 + 1e-9) + margin  # each cover point's own radius, ≤ eps
+    return np.concatenate(pts), owner, own_rad, eps * (1 + 1e-9) + margin
+
+
+class SurfaceLocator:
+    """Exact closest points on a triangle surface, for many queries (catheter tips, CARTO points).
+
+    Build once (a KD-tree over cover points, a few hundred ms for 200k triangles), then call
+    :meth:`nearest` as often as needed. The answer is the exact closest point on the surface, not
+    the nearest vertex; see the module docstring for why the KD-tree search cannot miss a triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) float64, mm
+    F : (m, 3) int64
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0, 0, 0], [10, 0, 0], [0, 10, 0]], float)
+    >>> loc = SurfaceLocator(V, [[0, 1, 2]])
+    >>> hit = loc.nearest([[2.0, 3.0, 4.0], [20.0, 0.0, 0.0]])
+    >>> hit.face.tolist(), hit.distance_mm.round(9).tolist()
+    ([0, 0], [4.0, 10.0])
+    >>> hit.bary[0].round(12).tolist()
+    [0.5, 0.2, 0.3]
+
+    References
+    ----------
+    C. Ericson, *Real-Time Collision Detection*, 2005, §5.1.5.
+    """
+
+    def __init__(self, V, F):
+        V = as_vertices(V)
+        F = as_faces(F, V.shape[0])
+        self.V = V
+        self.F = F
+        self._tab = _TriangleTable(V, F)
+        cover, owner, own_rad, eps = _cover_points(V, F)
+        self._owner = np.append(owner, 0)  # KD-tree "no neighbour" index maps to a real face
+        self._own_rad = np.append(own_rad, np.inf)
+        self._n_cover = cover.shape[0]
+        self.cover_radius_mm = eps
+        self._tree = cKDTree(cover, leafsize=16)
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.F.shape[0])
+
+    def nearest(self, points, *, max_distance_mm: float | None = None) -> SurfaceHit:
+        """Exact closest point on the surface to each query.
+
+        Parameters
+        ----------
+        points : (k, 3) float64, mm
+        max_distance_mm : float, optional
+            Queries farther than this from the surface get ``face`` −1 and NaN (missing on
+            purpose); the search is also faster.
+
+        Returns
+        -------
+        SurfaceHit
+            ``face``, ``bary``, ``point`` (mm) and ``distance_mm`` (mm).
+        """
+        Q = _as_points(points, 3, "points")
+        dmax = _check_max_distance(max_distance_mm)
+        k = Q.shape[0]
+        face = np.full(k, -1, dtype=np.int64)
+        v = np.full(k, np.nan)
+        w = np.full(k, np.nan)
+        d2 = np.full(k, np.inf)
+        for s in range(0, k, _QUERIES_PER_TREE_CALL):
+            sl = slice(s, min(k, s + _QUERIES_PER_TREE_CALL))
+            face[sl], v[sl], w[sl], d2[sl] = self._search(Q[sl], dmax)
+        dist = np.sqrt(d2)
+        miss = (face < 0) | ~(dist <= dmax)
+        face[miss] = -1
+        fs = np.where(miss, 0, face)
+        v[miss] = w[miss] = 0.0
+        out_bary = self._tab.bary(fs, v, w)
+        out_pt = self._tab.point(fs, v, w)
+        out_d = dist
+        if miss.any():
+            out_bary[miss] = np.nan
+            out_pt[miss] = np.nan
+            out_d[miss] = np.nan
+        return SurfaceHit(face=face, bary=out_bary, point=out_pt, distance_mm=out_d)
+
+    # -- search ------------------------------------------------------------------------------
+    def _search(self, Q: np.ndarray, dmax: float):
+        n = Q.shape[0]
+        order = _spatial_order(Q) if n > 4096 else None
+        if order is not None:
+            Q = np.take(Q, order, axis=0)
+        Qc = tuple(np.ascontiguousarray(Q[:, i]) for i in range(3))
+        face = np.full(n, -1, dtype=np.int64)
+        v = np.full(n, np.nan)
+        w = np.full(n, np.nan)
+        d2 = np.full(n, np.inf)
+        eps = self.cover_radius_mm
+        ub = dmax + eps if np.isfinite(dmax) else np.inf
+        prev_last = np.full(n, -np.inf)  # cover points closer than this were evaluated already
+        kq = np.full(n, min(_K0, self._n_cover), dtype=np.int64)  # neighbours to ask for, per query
+        todo = np.arange(n)
+        while todo.size:
+            failed = []
+            for kk in np.unique(kq[todo]):  # a few powers of two: one KD-tree call each
+                grp = todo[kq[todo] == kk]
+                dk, ik = self._tree.query(
+                    np.take(Q, grp, axis=0), k=int(kk), distance_upper_bound=ub, workers=-1
+                )
+                if kk == 1:
+                    dk, ik = dk[:, None], ik[:, None]
+                self._improve(Qc, grp, dk, ik, prev_last[grp], face, v, w, d2)
+                # Proof of optimality: a triangle with no cover point among the kk nearest has all
+                # of them at distance >= d_kk, so all of its points at >= d_kk - eps. With a
+                # distance bound, a missing neighbour (d = inf) means all others are > dmax away.
+                last = dk[:, -1]
+                best = np.sqrt(d2[grp])
+                done = (best <= last - eps) | ~np.isfinite(last) | (kk >= self._n_cover)
+                prev_last[grp] = last
+                grp, best, last = grp[~done], best[~done], last[~done]
+                # Ask next for about as many as the bound needs: on a surface the number of cover
+                # points within R of a query at height h grows like R² - h², so
+                # k' ≈ kk ((best + eps)² - best²) / (d_kk² - best²), with a margin.
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    need = kk * ((best + eps) ** 2 - best**2) / (last**2 - best**2) * 1.3
+                need = np.where(np.isfinite(need) & (last > best), need, 4.0 * kk)
+                need = np.clip(need, 2 * kk, self._n_cover)
+                kq[grp] = np.minimum(2 ** np.ceil(np.log2(need)).astype(np.int64), self._n_cover)
+                failed.append(grp)
+            todo = np.concatenate(failed) if failed else todo[:0]
+        if order is not None:
+            inv = np.empty_like(order)
+            inv[order] = np.arange(n)
+            face, v, w, d2 = face[inv], v[inv], w[inv], d2[inv]
+        return face, v, w, d2
+
+    def _improve(self, Q, rows, dk, ik, prev_last, face, v, w, d2):
+        """Evaluate the candidate triangles of queries ``rows`` exactly and keep the best.
+
+        Candidate j (cover point at distance dk[:, j]) is skipped when it cannot beat the best
+        distance found so far (its triangle is >= dk_j - eps away) or was evaluated in an earlier
+        round (dk_j < prev_last: the kk nearest include every closer cover point)."""
+        nr, kk = dk.shape
+        step = max(1, _PAIRS_PER_CHUNK // kk)
+        starts = range(0, nr, step)
+
+        def work(s: int) -> None:
+            e = min(nr, s + step)
+            self._improve_rows(Q, rows[s:e], dk[s:e], ik[s:e], prev_last[s:e], face, v, w, d2)
+
+        if _THREADS > 1 and len(starts) > 1:
+            # numpy releases the GIL in its loops; sub-chunks write disjoint rows
+            with ThreadPoolExecutor(_THREADS) as pool:
+                list(pool.map(work, starts))
+        else:
+            for s in starts:
+                work(s)
+
+    def _improve_rows(self, Q, r, D, I, prev_last, face, v, w, d2):
+        with np.errstate(invalid="ignore"):  # inf - inf for missing neighbours: never a candidate
+            self._improve_rows_(Q, r, D, I, prev_last, face, v, w, d2)
+
+    def _improve_rows_(self, Q, r, D, I, prev_last, face, v, w, d2):
+        kk = D.shape[1]
+        if np.isneginf(prev_last[0]):
+            # first round: the nearest cover point's triangle gives a first upper bound
+            f0 = self._owner[I[:, 0]]
+            ok = I[:, 0] < self._n_cover
+            pv, pw, pd2 = self._tab.closest(Q, r, f0)
+            pd2[~ok] = np.inf
+            better = pd2 < d2[r]
+            rb = r[better]
+            face[rb], v[rb], w[rb], d2[rb] = f0[better], pv[better], pw[better], pd2[better]
+            if kk == 1:
+                return
+            # candidate j's triangle is >= D_j - (its own cover radius) away
+            cand = D[:, 1:] - np.take(self._own_rad, I[:, 1:]) < np.sqrt(d2[r])[:, None]
+            off = 1
+        else:
+            cand = (D - np.take(self._own_rad, I) < np.sqrt(d2[r])[:, None]) & (
+                D >= prev_last[:, None]
+            )
+            off = 0
+        pr, pc = np.nonzero(cand)
+        if pr.size == 0:
+            return
+        f = self._owner[I[pr, pc + off]]
+        pv, pw, pd2 = self._tab.closest(Q, np.take(r, pr), f)
+        # per-query minimum over its (consecutive) pairs
+        starts = np.flatnonzero(np.r_[True, pr[1:] != pr[:-1]])
+        mins = np.minimum.reduceat(pd2, starts)
+        cnt = np.diff(np.r_[starts, pr.size])
+        win = np.flatnonzero(pd2 == np.repeat(mins, cnt))
+        first = np.r_[True, pr[win[1:]] != pr[win[:-1]]]
+        win = win[first]
+        rr = r[pr[win]]
+        better = pd2[win] < d2[rr]
+        win, rr = win[better], rr[better]
+        face[rr], v[rr], w[rr], d2[rr] = f[win], pv[win], pw[win], pd2[win]
+
+
+def _spatial_order(P: np.ndarray) -> np.ndarray:
+    """A permutation that groups nearby points (cells of a 40³ grid, a 16-bit radix sort), so that
+    KD-tree queries and table gathers touch memory in order."""
+    lo = P.min(axis=0)
+    span = float((P.max(axis=0) - lo).max())
+    if not span > 0:
+        return np.arange(P.shape[0])
+    ij = np.minimum(((P - lo) * (40.0 / span)).astype(np.int64), 39)
+    key = ((ij[:, 0] * 40 + ij[:, 1]) * 40 + ij[:, 2]).astype(np.uint16)
+    return np.argsort(key, kind="stable")
+
+
+def locate(V, F, points, *, max_distance_mm: float | None = None) -> SurfaceHit:
+    """Exact closest points on a surface, one-off (use :class:`SurfaceLocator` for many calls).
+
+    Parameters
+    ----------
+    V : (n, 3) float64, mm
+    F : (m, 3) int64
+    points : (k, 3) float64, mm
+    max_distance_mm : float, optional
+        Beyond it: face −1 and NaN.
+
+    Returns
+    -------
+    SurfaceHit
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    >>> locate(V, [[0, 1, 2]], [[1.0, 1.0, 0.0]]).point.round(12).tolist()
+    [[0.5, 0.5, 0.0]]
+    """
+    return SurfaceLocator(V, F).nearest(points, max_distance_mm=max_distance_mm)
+
+
+# ------------------------------------------------------------------------------------------------
+class PlanarLocator:
+    """Which triangle of a 2D map contains each 2D point, with barycentric coordinates.
+
+    A uniform grid of square buckets over the map's bounding box; each bucket lists the triangles
+    whose bounding box overlaps it (CSR arrays, built vectorised). A query is tested against the
+    triangles of its bucket only. Triangles of either orientation are accepted; triangles of zero
+    area in 2D are skipped (they contain no point uniquely).
+
+    Parameters
+    ----------
+    uv : (n, 2) float64
+        Map coordinates of each vertex (any unit).
+    F : (m, 3) int64
+    tol : float
+        A point is in a triangle when every barycentric coordinate is ≥ −tol (dimensionless), so
+        points on a shared edge or a vertex are found despite rounding. Default 1e-12.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> uv = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], float)
+    >>> loc = PlanarLocator(uv, [[0, 1, 2], [1, 3, 2]])
+    >>> hit = loc.locate([[0.25, 0.25], [0.9, 0.8], [2.0, 0.0]])
+    >>> hit.face.tolist()
+    [0, 1, -1]
+    >>> hit.bary[0].round(12).tolist()
+    [0.5, 0.25, 0.25]
+    """
+
+    def __init__(self, uv, F, *, tol: float = 1e-12, bucket_factor: float = 2.0):
+        try:
+            n = int(np.shape(uv)[0]) if np.ndim(uv) == 2 else -1
+        except (TypeError, ValueError):
+            n = -1
+        uv = _as_uv(uv, n if n >= 0 else 0)
+        F = as_faces(F, n)
+        if not (tol >= 0):
+            raise OptionError(f"tol={tol!r}; expected a small non-negative number such as 1e-12")
+        self.uv = uv
+        self.F = F
+        self.tol = float(tol)
+        area = face_areas(uv, F)  # signed, 2D (positive = counter-clockwise)
+        keep = np.isfinite(area) & (area != 0)  # zero-area triangles contain no point uniquely
+        fid = np.flatnonzero(keep)
+        a, b, c = uv[F[fid, 0]], uv[F[fid, 1]], uv[F[fid, 2]]
+        e1, e2 = b - a, c - a
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        # (l1, l2) = M (p - a),  M = inverse of [e1 e2]
+        self._cols = tuple(
+            np.ascontiguousarray(x)
+            for x in (
+                a[:, 0],
+                a[:, 1],
+                e2[:, 1] / det,
+                -e2[:, 0] / det,
+                -e1[:, 1] / det,
+                e1[:, 0] / det,
+            )
+        )
+        self._fid = fid
+        tri = np.stack([a, b, c], axis=1)
+        lo = tri.min(axis=1)
+        hi = tri.max(axis=1)
+        if fid.size == 0:
+            raise MeshError(
+                "the 2D map has no triangle of non-zero area; is the uv array all zeros?"
+            )
+        self._origin = lo.min(axis=0)
+        ext = np.maximum(hi.max(axis=0) - self._origin, 1e-300)
+        # about ``bucket_factor`` buckets per triangle: with the usual triangles of similar size a
+        # bucket then overlaps a few triangle bounding boxes
+        nb = max(1.0, bucket_factor * fid.size)
+        h = float(np.sqrt(ext[0] * ext[1] / nb)) if ext.min() > 0 else float(ext.max() / nb)
+        h = max(h, float(ext.max()) / 4096.0, 1e-300)
+        self._h = h
+        self._shape = (int(ext[0] // h) + 1, int(ext[1] // h) + 1)
+        i0 = self._cell(lo)
+        i1 = self._cell(hi)
+        wx = i1[:, 0] - i0[:, 0] + 1
+        wy = i1[:, 1] - i0[:, 1] + 1
+        cnt = wx * wy
+        tot = int(cnt.sum())
+        tri_of = np.repeat(np.arange(fid.size), cnt)
+        start = np.cumsum(cnt) - cnt
+        t = np.arange(tot) - np.repeat(start, cnt)
+        cx = i0[tri_of, 0] + t % wx[tri_of]
+        cy = i0[tri_of, 1] + t // wx[tri_of]
+        cell = cx * self._shape[1] + cy
+        order = np.argsort(cell, kind="stable")
+        self._items = tri_of[order].astype(np.int64)
+        counts = np.bincount(cell, minlength=self._shape[0] * self._shape[1])
+        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    def _cell(self, P: np.ndarray) -> np.ndarray:
+        ij = np.floor((P - self._origin) / self._h).astype(np.int64)
+        return np.minimum(np.maximum(ij, 0), np.array(self._shape) - 1)
+
+    def locate(self, uv_points) -> PlanarHit:
+        """Triangle containing each 2D point and its barycentric coordinates.
+
+        Parameters
+        ----------
+        uv_points : (k, 2) float64
+            In the unit of the map.
+
+        Returns
+        -------
+        PlanarHit
+            ``face`` −1 (and NaN barycentrics) for points outside the map or in a hole.
+        """
+        P = _as_points(uv_points, 2, "uv_points")
+        k = P.shape[0]
+        face = np.full(k, -1, dtype=np.int64)
+        bary = np.full((k, 3), np.nan)
+        chunk = 1 << 15
+
+        def work(s: int) -> None:
+            sl = slice(s, min(k, s + chunk))
+            face[sl], bary[sl] = self._locate_chunk(P[sl])
+
+        starts = range(0, k, chunk)
+        if _THREADS > 1 and len(starts) > 1:
+            with ThreadPoolExecutor(_THREADS) as pool:  # numpy releases the GIL; disjoint rows
+                list(pool.map(work, starts))
+        else:
+            for s in starts:
+                work(s)
+        return PlanarHit(face=face, bary=bary)
+
+    def _locate_chunk(self, P: np.ndarray):
+        n = P.shape[0]
+        face = np.full(n, -1, dtype=np.int64)
+        bary = np.full((n, 3), np.nan)
+        nx, ny = self._shape
+        gx = (P[:, 0] - self._origin[0]) / self._h
+        gy = (P[:, 1] - self._origin[1]) / self._h
+        # inside the grid; a point exactly on its far edge belongs to the last bucket
+        q = np.flatnonzero((gx >= 0) & (gy >= 0) & (gx <= nx) & (gy <= ny))
+        if q.size == 0:
+            return face, bary
+        ix = np.minimum(np.take(gx, q).astype(np.int64), nx - 1)
+        iy = np.minimum(np.take(gy, q).astype(np.int64), ny - 1)
+        cell = ix * ny + iy
+        st = np.take(self._indptr, cell)
+        cnt = np.take(self._indptr, cell + 1) - st
+        has = cnt > 0
+        if not has.all():
+            q, st, cnt = q[has], st[has], cnt[has]
+        if q.size == 0:
+            return face, bary
+        # (query, triangle) pairs of each query's bucket, queries in order
+        tot = int(cnt.sum())
+        seg = np.cumsum(cnt) - cnt
+        pq = np.repeat(np.arange(q.size), cnt)
+        item = np.take(self._items, np.arange(tot) + np.repeat(st - seg, cnt))
+        ax, ay, m00, m01, m10, m11 = (np.take(col, item) for col in self._cols)
+        px = np.take(np.take(P[:, 0], q), pq) - ax
+        py = np.take(np.take(P[:, 1], q), pq) - ay
+        l1 = m00 * px
+        l1 += m01 * py
+        l2 = m10 * px
+        l2 += m11 * py
+        l0 = 1.0 - l1 - l2
+        mn = np.minimum(np.minimum(l0, l1), l2)
+        pos = np.flatnonzero(mn >= -self.tol)
+        if pos.size == 0:
+            return face, bary
+        wq = np.take(pq, pos)
+        dup = wq[1:] == wq[:-1]
+        if dup.any():
+            # on a shared edge or vertex (within tol) several triangles contain the point: keep
+            # the one it is deepest inside, the first such on ties
+            starts = np.flatnonzero(np.r_[True, ~dup])
+            m = np.take(mn, pos)
+            best = np.maximum.reduceat(m, starts)
+            keep = m == np.repeat(best, np.diff(np.r_[starts, pos.size]))
+            pos, wq = pos[keep], wq[keep]
+            first = np.r_[True, wq[1:] != wq[:-1]]
+            pos, wq = pos[first], wq[first]
+        L = np.stack([np.take(l0, pos), np.take(l1, pos), np.take(l2, pos)], axis=1)
+        # points within tol outside the triangle are snapped onto it
+        np.maximum(L, 0.0, out=L)
+        L /= L.sum(axis=1, keepdims=True)
+        rows = np.take(q, wq)
+        face[rows] = np.take(self._fid, np.take(item, pos))
+        bary[rows] = L
+        return face, bary
+
+
+def locate_planar(uv, F, uv_points) -> PlanarHit:
+    """Triangle of a 2D map containing each 2D point, one-off (see :class:`PlanarLocator`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> uv = np.array([[0, 0], [1, 0], [0, 1]], float)
+    >>> locate_planar(uv, [[0, 1, 2]], [[0.2, 0.3]]).bary.round(12).tolist()
+    [[0.5, 0.2, 0.3]]
+    """
+    return PlanarLocator(uv, F).locate(uv_points)
+
+
+# ------------------------------------------------------------------------------------------------
+class UnfoldMap:
+    """The transform between a surface (3D, mm) and its unfold (2D): one object per unfold.
+
+    Both searches are built on first use and reused: :meth:`to_uv` for catheter tips, CARTO points
+    or DE-MRI samples (3D → 2D); :meth:`to_xyz` for points picked on the map (2D → 3D). The map is
+    linear on each triangle, so a point on the surface goes to the map and back to itself.
+
+    Parameters
+    ----------
+    V : (n, 3) float64, mm
+    F : (m, 3) int64
+    uv : (n, 2) float64
+        Map position of each vertex (``la``: mm; ``lv``: the unit disc of the bull's-eye).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0, 0, 0], [10, 0, 0], [0, 10, 0]], float)
+    >>> um = UnfoldMap(V, [[0, 1, 2]], V[:, :2] / 10)
+    >>> uv, face, d = um.to_uv([[2.0, 3.0, 1.0]])
+    >>> uv.round(12).tolist(), face.tolist(), d.round(12).tolist()
+    ([[0.2, 0.3]], [0], [1.0])
+    >>> um.to_xyz(uv).xyz.round(12).tolist()
+    [[2.0, 3.0, 0.0]]
+    """
+
+    def __init__(self, V, F, uv):
+        V = as_vertices(V)
+        F = as_faces(F, V.shape[0])
+        self.V = V
+        self.F = F
+        self.uv = _as_uv(uv, V.shape[0])
+
+    @classmethod
+    def from_mesh(cls, mesh: Mesh, uv_array: str | None = "uv") -> UnfoldMap:
+        """The map of an output of ``cardiac-unfold la`` (point array ``uv``) or ``lv``
+        (``bullseye``).
+
+        Parameters
+        ----------
+        mesh : Mesh
+        uv_array : str or None
+            Point array holding the 2D map. ``None``: ``uv`` if present, else ``bullseye``.
+
+        Raises
+        ------
+        MeshError
+            The array is missing or is not (n, 2).
+        """
+        names = [uv_array] if uv_array is not None else ["uv", "bullseye"]
+        for name in names:
+            if name in mesh.point_data:
+                return cls(
+                    mesh.V,
+                    mesh.F,
+                    _as_uv(mesh.point_data[name], mesh.n_vertices, f"point array '{name}'"),
+                )
+        have = ", ".join(mesh.point_data) or "none"
+        want = " or ".join(f"'{n}'" for n in names)
+        raise MeshError(
+            f"the unfold has no point array {want} (its point arrays: {have}); pass an output of"
+            " 'cardiac-unfold la' (uv) or 'lv' (bullseye), or name the 2D map array (--map-array)"
+        )
+
+    @cached_property
+    def surface(self) -> SurfaceLocator:
+        """The 3D locator (built on first use)."""
+        return SurfaceLocator(self.V, self.F)
+
+    @cached_property
+    def planar(self) -> PlanarLocator:
+        """The 2D locator (built on first use)."""
+        return PlanarLocator(self.uv, self.F)
+
+    def to_uv(self, xyz, *, max_distance_mm: float | None = None) -> UVMapping:
+        """Map position of the closest surface point to each 3D point.
+
+        Parameters
+        ----------
+        xyz : (k, 3) float64, mm
+        max_distance_mm : float, optional
+            Farther queries get NaN and face −1.
+
+        Returns
+        -------
+        UVMapping
+            ``uv`` (k, 2) in the map's unit, ``face`` (k,), ``distance_mm`` (k,) in mm.
+        """
+        hit = self.surface.nearest(xyz, max_distance_mm=max_distance_mm)
+        uv = interpolate(self.uv, self.F, hit.face, hit.bary)
+        return UVMapping(uv=uv, face=hit.face, distance_mm=hit.distance_mm)
+
+    def to_xyz(self, uv) -> XYZMapping:
+        """Surface point (mm) at each map position.
+
+        Parameters
+        ----------
+        uv : (k, 2) float64
+            In the map's unit.
+
+        Returns
+        -------
+        XYZMapping
+            ``xyz`` (k, 3) in mm (NaN outside the map) and ``face`` (k,), −1 outside.
+        """
+        hit = self.planar.locate(uv)
+        return XYZMapping(xyz=interpolate(self.V, self.F, hit.face, hit.bary), face=hit.face)

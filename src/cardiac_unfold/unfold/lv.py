@@ -1,0 +1,742 @@
+"""LV bull's-eye unfold (Ma et al. 2012, §2.1): long axis, Bézier centre curve, RV insertions.
+
+Pipeline of :func:`bullseye` (every choice the paper leaves open is marked *choice*):
+
+1. **Long axis.** First eigenvector of the centred covariance of the LV vertices, each vertex
+   weighted by its barycentric area (*choice*: area weighting makes the axis independent of mesh
+   density; the paper weights vertices equally). Its sign points apex → base: for an open mesh
+   the base is the side of the basal rim (the boundary loop with the longest perimeter); for a
+   closed mesh it is the side of the RV's area centroid, because the RV sits basally along the
+   LV (*choice*). The apex is the LV vertex lowest along the axis (paper, step 3).
+2. **Centre curve.** The LV is cut into ``n_sections`` equal slabs perpendicular to the axis from
+   the apex to the base; a slab's centre is the area-weighted centroid of its LV vertices, kept
+   only when they surround it (no empty angular run ≥ 90° in 15° bins, *choice*: a slab
+   straddling a tilted basal rim is incomplete and its centroid is biased). The cubic Bézier
+   control points are ``P0`` = apex, ``P1``/``P2`` = section centres interpolated at 1/3 and 2/3
+   of the apex–base height H and placed exactly at those heights, ``P3`` = the mitral (basal)
+   centre: the length-weighted centroid of the basal rim for an open mesh, the centroid of the top
+   slab for a closed one (*choice*; the paper does not say which sections). The curve's height
+   along the axis is then exactly H·t.
+3. **RV insertions.** In each slab, the LV centre is the centre-curve point at the slab's height
+   (*choice*: smoother than the raw LV centroid and defined in incomplete basal slabs too) and the
+   RV centre the area centroid of the slab's RV vertices. The reference line joins them; seen from
+   the LV centre, the RV vertex with the largest angle on the anterior side (counter-clockwise
+   about the axis) and on the inferior side (clockwise) are the two insertion landmarks (paper).
+   *Robustness choices:* slabs with fewer than ``min_section_points`` RV vertices are skipped, and
+   so are slabs whose RV spans less than half the median angular span (the RV's tip and partial
+   sections at the valves are not crescents: their extremes are not insertions); the angles are
+   unwrapped along the axis, slabs farther than max(10°, 3σ) from a robust (Tukey-bisquare)
+   quadratic fit in height are rejected, and the rest median filtered (``median_window``).
+4. **Polar coordinates.** Each vertex is projected onto the curve: start at the curve point at its
+   height, then two vectorised Newton steps on ``(B(t) − X)·B′(t) = 0`` (*choice*; on the patient
+   meshes within 1e-7 of the global nearest point that :func:`project_onto_bezier` finds with a
+   KD-tree over curve samples). The radius is the normalised arc length from the apex
+   (``radius="arclength"``, default, so the three AHA rings are equal thirds of the long axis) or
+   the raw Bézier parameter ``t`` (``radius="bezier_t"``, as in the paper; here the normalised
+   height). The angle θ is measured about the long axis in the plane perpendicular to it, from the
+   septal direction ``s`` (LV centroid → RV centroid, perpendicular to the axis),
+   counter-clockwise seen from the base (right-hand rule about ``a``), so the anterior direction
+   ``a × s`` is θ = +90°. The insertion angles are interpolated linearly in radius between the
+   valid slabs and held constant beyond them (the RV is shorter than the LV). The linear warp W(θ)
+   maps the septum between the insertions onto 120° (−60°…+60°) and the free wall onto 240°; the
+   display angle is φ = 180° − W(θ): septum at −x, anterior at +y, inferior at −y, lateral at +x.
+5. **AHA segments** from the bull's-eye position (:mod:`cardiac_unfold.unfold.aha`).
+6. **Scale.** ``mm_per_unit`` = distance from the apex to the mitral centre along the axis
+   (paper §4.1): a bull's-eye distance times it is an approximate distance in mm.
+
+Chirality: with a right-handed patient frame (LPS, RAS), a × s is anterior. A mirrored mesh (one
+image axis flipped) cannot be told from a real one by its shape: it swaps anterior and inferior
+(segments 1↔4, 2↔3, 5↔6, 7↔10, 8↔9, 11↔12, 13↔15).
+
+References
+----------
+Ma Y, Karim R, Housden RJ, et al. Cardiac unfold: a novel technique for image-guided cardiac
+catheterization procedures. IPCAI 2012, LNCS 7330, §2.1.
+
+Cerqueira MD, Weissman NJ, Dilsizian V, et al. Standardized myocardial segmentation and
+nomenclature for tomographic imaging of the heart. Circulation 105(4):539–542, 2002.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.ndimage import median_filter
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from cardiac_unfold.errors import LandmarkError, MeshError, OptionError
+from cardiac_unfold.mesh import topology
+from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.unfold import aha
+
+RADIUS_MODES = ("arclength", "bezier_t")
+_N_CURVE_SAMPLES = 512
+
+
+# ---------------------------------------------------------------------------------------------
+# Result
+@dataclass(frozen=True, eq=False)
+class Bullseye:
+    """Result of :func:`bullseye`. Lengths in mm, angles in degrees.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The LV surface, input vertex order, with point arrays ``aha_segment`` (n,) int64,
+        ``bullseye`` (n, 2) float64 (unit disc, apex (0, 0), base radius 1, anterior +y, septum −x),
+        ``source_id`` (n,) int64 and every input array.
+    apex : (3,) float64, mm
+        The LV vertex lowest along the long axis (``P0``).
+    base_center : (3,) float64, mm
+        Mitral (basal) centre (``P3``).
+    axis : (3,) float64
+        Unit long axis, apex → base.
+    septal_dir : (3,) float64
+        Unit direction LV centre → RV centre, perpendicular to ``axis``.
+    anterior_dir : (3,) float64
+        ``axis × septal_dir``: the anterior direction (right-handed patient frame).
+    bezier_control_points : (4, 3) float64, mm
+        ``P0`` (apex) … ``P3`` (mitral centre) of the cubic Bézier centre curve.
+    section_height_mm : (k,) float64, mm
+        Height of each slab's middle above the apex, along ``axis``.
+    section_radius : (k,) float64
+        Normalised radius of each slab's curve point (same mode as the vertices').
+    section_valid : (k,) bool
+        Slabs whose RV insertions were used.
+    anterior_insertion_deg, inferior_insertion_deg : (k,) float64, degrees
+        Insertion angles per slab about ``axis`` from ``septal_dir`` (anterior ≈ +60°, inferior
+        ≈ −60°), after unwrapping and median filtering; NaN where ``section_valid`` is False.
+    insertion_points : (k, 2, 3) float64, mm
+        The RV vertices that define the anterior (``[:, 0]``) and inferior (``[:, 1]``) insertion
+        in each slab, before filtering; NaN for skipped slabs.
+    mm_per_unit : float, mm
+        Apex-to-mitral-centre distance along the axis: one bull's-eye radius in mm.
+    curve_length_mm : float, mm
+        Arc length of the centre curve.
+    segments : int
+        16 or 17.
+    radius_mode : str
+        ``"arclength"`` or ``"bezier_t"``.
+    apex_cap : float
+        Normalised radius of segment 17 (used with ``segments=17``).
+    """
+
+    mesh: Mesh
+    apex: np.ndarray
+    base_center: np.ndarray
+    axis: np.ndarray
+    septal_dir: np.ndarray
+    anterior_dir: np.ndarray
+    bezier_control_points: np.ndarray
+    section_height_mm: np.ndarray
+    section_radius: np.ndarray
+    section_valid: np.ndarray
+    anterior_insertion_deg: np.ndarray
+    inferior_insertion_deg: np.ndarray
+    insertion_points: np.ndarray = field(repr=False)
+    mm_per_unit: float = 1.0
+    curve_length_mm: float = 1.0
+    segments: int = 16
+    radius_mode: str = "arclength"
+    apex_cap: float = aha.DEFAULT_APEX_CAP
+
+    @property
+    def aha_segment(self) -> np.ndarray:
+        """(n,) int64 AHA segment per LV vertex."""
+        return self.mesh.point_data["aha_segment"]
+
+    @property
+    def uv(self) -> np.ndarray:
+        """(n, 2) float64 bull's-eye position per LV vertex (same as the ``bullseye`` array)."""
+        return self.mesh.point_data["bullseye"]
+
+    def statistics(self, values=None) -> dict:
+        """Per-segment vertex counts, area shares and optional means: see
+        :func:`cardiac_unfold.unfold.aha.segment_statistics`."""
+        return aha.segment_statistics(
+            self.mesh.V, self.mesh.F, self.aha_segment, values=values, segments=self.segments
+        )
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: landmarks, axis, scale, insertions per slab, segment statistics."""
+
+        def arr(x):
+            a = np.asarray(x, dtype=np.float64)
+            return np.where(np.isfinite(a), a, np.nan).tolist()
+
+        def clean(x):
+            if isinstance(x, list):
+                return [clean(v) for v in x]
+            return None if isinstance(x, float) and not np.isfinite(x) else x
+
+        return {
+            "method": "Ma et al. 2012 bull's-eye (cubic Bezier centre curve, RV insertions)",
+            "segments": self.segments,
+            "radius_mode": self.radius_mode,
+            "apex_cap": self.apex_cap if self.segments == 17 else None,
+            "apex_mm": arr(self.apex),
+            "base_center_mm": arr(self.base_center),
+            "axis": arr(self.axis),
+            "septal_dir": arr(self.septal_dir),
+            "anterior_dir": arr(self.anterior_dir),
+            "bezier_control_points_mm": arr(self.bezier_control_points),
+            "mm_per_unit": float(self.mm_per_unit),
+            "curve_length_mm": float(self.curve_length_mm),
+            "sections": {
+                "height_mm": arr(self.section_height_mm),
+                "radius": arr(self.section_radius),
+                "valid": self.section_valid.astype(bool).tolist(),
+                "anterior_insertion_deg": clean(arr(self.anterior_insertion_deg)),
+                "inferior_insertion_deg": clean(arr(self.inferior_insertion_deg)),
+                "insertion_points_mm": clean(arr(self.insertion_points)),
+            },
+            "segment_statistics": self.statistics(),
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometry helpers (public: documented and tested on their own)
+def principal_axis(
+    V: np.ndarray, weights: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """First principal axis of a point set (Ma et al. 2012, step 2).
+
+    Parameters
+    ----------
+    V : (n, 3) float64, mm
+    weights : (n,) float64, optional
+        Non-negative weights (e.g. vertex areas in mm²); uniform when omitted.
+
+    Returns
+    -------
+    axis : (3,) float64
+        Unit first eigenvector of the weighted centred covariance (sign arbitrary).
+    centroid : (3,) float64, mm
+    eigenvalues : (3,) float64, mm², descending
+    """
+    w = np.ones(V.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+    tw = float(w.sum())
+    if not tw > 0:
+        raise MeshError("the LV mesh has zero total area; every triangle is degenerate")
+    mu = (w @ V) / tw
+    M = (V.T * w) @ V / tw - np.outer(mu, mu)  # weighted covariance without an (n, 3) copy
+    ev, E = np.linalg.eigh(M)
+    return E[:, 2].copy(), mu, ev[::-1].copy()
+
+
+def _power_basis(P: np.ndarray) -> np.ndarray:
+    """Coefficients ``C`` (4, 3) with ``B(t) = C0 + C1 t + C2 t² + C3 t³``."""
+    P = np.asarray(P, dtype=np.float64)
+    return np.stack(
+        [P[0], 3 * (P[1] - P[0]), 3 * (P[2] - 2 * P[1] + P[0]), P[3] - 3 * P[2] + 3 * P[1] - P[0]]
+    )
+
+
+def bezier_points(P: np.ndarray, t) -> np.ndarray:
+    """Cubic Bézier ``B(t) = Σ C(3,i) (1−t)^(3−i) t^i P_i``, ``P`` (4, 3), ``t`` (k,) → (k, 3)."""
+    C = _power_basis(P)
+    t = np.asarray(t, dtype=np.float64)[:, None]
+    return C[0] + t * (C[1] + t * (C[2] + t * C[3]))
+
+
+def project_onto_bezier(
+    P: np.ndarray,
+    X: np.ndarray,
+    *,
+    t0=None,
+    n_samples: int = _N_CURVE_SAMPLES,
+    newton_steps: int = 3,
+) -> np.ndarray:
+    """Parameter ``t`` in [0, 1] of the point of the cubic Bézier ``P`` (4, 3) nearest each ``X``.
+
+    Vectorised over the points ``X`` (n, 3): the start is ``t0`` (n,) when given, else the nearest
+    of ``n_samples`` curve samples (KD-tree); then ``newton_steps`` Newton iterations on
+    ``g(t) = (B(t) − X)·B′(t) = 0`` (steps limited to 0.1, where ``g′ > 0``), clipped to [0, 1].
+
+    Returns
+    -------
+    (n,) float64
+    """
+    X = np.asarray(X, dtype=np.float64)
+    if t0 is None:
+        ts = np.linspace(0.0, 1.0, n_samples)
+        _, j = cKDTree(bezier_points(P, ts)).query(X)
+        t = ts[j]
+    else:
+        t = np.clip(np.asarray(t0, dtype=np.float64), 0.0, 1.0).copy()
+    C = _power_basis(P)
+    comps = [(X[:, c], *C[:, c]) for c in range(3)]  # per coordinate: x and c0..c3 (1-D math)
+    for _ in range(newton_steps):
+        g = np.zeros_like(t)
+        gp = np.zeros_like(t)
+        for xc, c0, c1, c2, c3 in comps:
+            diff = c0 - xc + t * (c1 + t * (c2 + t * c3))
+            d1 = c1 + t * (2 * c2 + 3 * c3 * t)
+            g += diff * d1
+            gp += d1 * d1 + diff * (2 * c2 + 6 * c3 * t)
+        step = np.divide(g, gp, out=np.zeros_like(g), where=gp > 1e-12)
+        t = np.clip(t - np.clip(step, -0.1, 0.1), 0.0, 1.0)
+    return t
+
+
+def warp_angle(theta, anterior, inferior) -> np.ndarray:
+    """Linear warp W(θ) of Ma et al. 2012: septum → 120°, free wall → 240°.
+
+    Parameters
+    ----------
+    theta : (n,) float, radians
+        Angle about the long axis from the septal direction (anterior side positive).
+    anterior, inferior : (n,) or scalar float, radians
+        Insertion angles (anterior > inferior, ``anterior − inferior`` in (0, 2π)).
+
+    Returns
+    -------
+    (n,) float64, radians, in [−π/3, 5π/3)
+        ``inferior → −π/3``, ``anterior → +π/3`` linearly across the septum; the free wall from
+        the anterior insertion onward maps linearly onto [π/3, 5π/3).
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    A = np.asarray(anterior, dtype=np.float64)
+    I = np.asarray(inferior, dtype=np.float64)
+    span = A - I
+    rel = np.mod(theta - I, 2 * np.pi)
+    sept = rel <= span
+    return np.where(
+        sept,
+        -np.pi / 3 + rel * (2 * np.pi / 3) / span,
+        np.pi / 3 + (rel - span) * (4 * np.pi / 3) / (2 * np.pi - span),
+    )
+
+
+def select_label(mesh: Mesh, array: str, label: int) -> Mesh:
+    """The triangles whose three vertices have ``mesh.point_data[array] == label``.
+
+    Returns a :class:`Mesh` (vertices in input order) whose ``source_id`` indexes ``mesh``.
+
+    Raises
+    ------
+    OptionError
+        No such point array, or no triangle has the label (the message lists the values present).
+    """
+    if array not in mesh.point_data:
+        have = ", ".join(mesh.point_data) or "none"
+        raise OptionError(f"the mesh has no point array '{array}' (point arrays: {have})")
+    lab = np.asarray(mesh.point_data[array])
+    if lab.ndim != 1:
+        raise OptionError(
+            f"point array '{array}' has shape {lab.shape}; expected one label per vertex"
+        )
+    keep = (lab[mesh.F] == label).all(axis=1)
+    if not keep.any():
+        vals = np.unique(lab)
+        shown = ", ".join(str(v) for v in vals[:12].tolist()) + (", ..." if vals.size > 12 else "")
+        raise OptionError(
+            f"no triangle has all three vertices with {array} == {label} (values present: {shown});"
+            " check --lv-label/--rv-label"
+        )
+    return mesh.submesh(keep)
+
+
+# ---------------------------------------------------------------------------------------------
+# internals
+def _basal_rim(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Vertices and length-weighted centroid of the boundary loop with the longest perimeter, or
+    None for a closed mesh."""
+    n = V.shape[0]
+    be = topology.boundary_edges(F)
+    if be.size == 0:
+        return None
+    G = sp.coo_matrix((np.ones(be.shape[0]), (be[:, 0], be[:, 1])), shape=(n, n))
+    _, lab = connected_components(G, directed=False)
+    el = np.linalg.norm(V[be[:, 1]] - V[be[:, 0]], axis=1)
+    _, cinv = np.unique(lab[be[:, 0]], return_inverse=True)
+    sel = cinv.ravel() == int(np.argmax(np.bincount(cinv.ravel(), el)))
+    mid = 0.5 * (V[be[sel, 0]] + V[be[sel, 1]])
+    centroid = (mid * el[sel, None]).sum(axis=0) / el[sel].sum()
+    return np.unique(be[sel].ravel()), centroid
+
+
+def _slab_angular_gap(
+    kb: np.ndarray, ang: np.ndarray, n_slabs: int, n_bins: int = 24
+) -> np.ndarray:
+    """Largest circular run of empty angular bins (degrees, ``360/n_bins`` resolution) among the
+    points of each slab; 360 for an empty slab. Vectorised over points; loops over the bins."""
+    ab = np.floor((ang + np.pi) * (n_bins / (2 * np.pi))).astype(np.int64) % n_bins
+    occ = np.bincount(kb * n_bins + ab, minlength=n_slabs * n_bins).reshape(n_slabs, n_bins) > 0
+    empty = np.concatenate([~occ, ~occ], axis=1)
+    run = np.zeros(n_slabs, dtype=np.int64)
+    cur = np.zeros(n_slabs, dtype=np.int64)
+    for j in range(2 * n_bins):
+        cur = np.where(empty[:, j], cur + 1, 0)
+        run = np.maximum(run, cur)
+    return np.minimum(run, n_bins) * (360.0 / n_bins)
+
+
+def _group_argextreme(
+    bins: np.ndarray, vals: np.ndarray, n_bins: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the largest and of the smallest value (``vals`` in [−π, π]) in each bin; −1 for
+    empty bins. One sort of a combined key ``bin·8 + (val + π)``."""
+    imax = np.full(n_bins, -1, dtype=np.int64)
+    imin = np.full(n_bins, -1, dtype=np.int64)
+    if bins.size:
+        o = np.argsort(bins * 8.0 + (vals + np.pi))
+        b = bins[o]
+        first = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+        last = np.r_[first[1:] - 1, b.size - 1]
+        imin[b[first]] = o[first]
+        imax[b[last]] = o[last]
+    return imax, imin
+
+
+def _robust_inliers(x: np.ndarray, y: np.ndarray, *, min_tol: float, iters: int = 8) -> np.ndarray:
+    """Inliers of a robust quadratic fit ``y(x)`` (Tukey-bisquare IRLS): points within
+    ``max(3·σ, min_tol)`` of the fit, σ the MAD-based residual scale."""
+    if y.size < 5:
+        return np.ones(y.size, dtype=bool)
+    X = np.vander((x - x.mean()) / max(np.ptp(x), 1e-12), 3)
+    w = np.ones_like(y)
+    scale = min_tol
+    for _ in range(iters):
+        sw = np.sqrt(w)
+        coef = np.linalg.lstsq(X * sw[:, None], y * sw, rcond=None)[0]
+        r = y - X @ coef
+        scale = max(1.4826 * float(np.median(np.abs(r - np.median(r)))), min_tol / 4)
+        u = r / (4.685 * scale)
+        w = np.where(np.abs(u) < 1, (1 - u**2) ** 2, 0.0)
+        if w.sum() < 3:
+            break
+    return np.abs(r) <= max(3 * scale, min_tol)
+
+
+def _check_options(
+    lv, rv, segments, radius, n_sections, median_window, min_section_points, max_rv_gap_mm
+):
+    for name, m in (("lv", lv), ("rv", rv)):
+        if not isinstance(m, Mesh):
+            raise MeshError(
+                f"{name} is a {type(m).__name__}; expected a cardiac_unfold Mesh"
+                " (read it with cardiac_unfold.read_mesh)"
+            )
+    aha.check_segments(segments)
+    if radius not in RADIUS_MODES:
+        raise OptionError(f"radius={radius!r}; expected one of {', '.join(RADIUS_MODES)}")
+    if (
+        isinstance(n_sections, bool)
+        or not isinstance(n_sections, int | np.integer)
+        or not 6 <= n_sections <= 1000
+    ):
+        raise OptionError(f"n_sections={n_sections!r}; expected an integer in [6, 1000]")
+    if (
+        isinstance(median_window, bool)
+        or not isinstance(median_window, int | np.integer)
+        or median_window < 1
+        or median_window % 2 == 0
+    ):
+        raise OptionError(f"median_window={median_window!r}; expected an odd integer ≥ 1")
+    if (
+        isinstance(min_section_points, bool)
+        or not isinstance(min_section_points, int | np.integer)
+        or min_section_points < 3
+    ):
+        raise OptionError(f"min_section_points={min_section_points!r}; expected an integer ≥ 3")
+    if not np.isfinite(max_rv_gap_mm) or max_rv_gap_mm <= 0:
+        raise OptionError(f"max_rv_gap_mm={max_rv_gap_mm!r}; expected a positive distance in mm")
+
+
+def _check_scale(V: np.ndarray, name: str) -> None:
+    if V.shape[0] == 0:
+        raise MeshError(f"the {name} mesh has no triangle of non-zero area")
+    diag = float(np.linalg.norm(np.ptp(V, axis=0)))
+    if diag < 1.0:
+        raise MeshError(
+            f"the {name} mesh is only {diag:.3g} units across; a ventricle is tens of mm: if its"
+            " coordinates are in metres pass --units m (or scale V by 1000)"
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+def bullseye(
+    lv: Mesh,
+    rv: Mesh,
+    *,
+    segments: int = 16,
+    radius: str = "arclength",
+    n_sections: int = 24,
+    apex_cap: float = aha.DEFAULT_APEX_CAP,
+    max_rv_gap_mm: float = 30.0,
+    median_window: int = 5,
+    min_section_points: int = 6,
+) -> Bullseye:
+    """Map an LV surface onto the AHA bull's-eye (Ma et al. 2012, §2.1) and label its segments.
+
+    Parameters
+    ----------
+    lv : Mesh
+        LV surface (endocardial or epicardial), mm, open at the base or closed.
+    rv : Mesh
+        RV surface, mm, separate from ``lv`` (only its vertices, area-weighted, are used).
+    segments : {16, 17}
+        AHA model; 17 adds the apical cap (``r < apex_cap``) as segment 17.
+    radius : {"arclength", "bezier_t"}
+        Bull's-eye radius: normalised arc length from the apex along the centre curve (AHA rings
+        are equal thirds of the long axis), or the raw Bézier parameter (the paper; with the
+        control points used here it equals the normalised height along the axis).
+    n_sections : int
+        Number of slabs cut perpendicular to the long axis between apex and base.
+    apex_cap : float
+        Radius of segment 17 in normalised radius (default 1/16, ≈ 5 mm on an 80–90 mm LV: the
+        apical cap beyond the cavity is about one wall thickness).
+    max_rv_gap_mm : float, mm
+        Some RV vertex must come within this distance of the LV wall (measured radially: from
+        the centre curve, minus the mean LV radius of its slab). Endocardial surfaces are one
+        septum apart (~10 mm, up to ~30 mm in hypertrophy); farther means the surfaces do not
+        belong together.
+    median_window : int
+        Odd window of the median filter applied to the insertion angles across slabs (1 = off).
+    min_section_points : int
+        A slab needs this many LV (RV) vertices to give a centre (insertion landmarks).
+
+    Returns
+    -------
+    Bullseye
+        The LV mesh with ``aha_segment`` (n,) int64 and ``bullseye`` (n, 2) float64 (unit disc;
+        apex (0, 0), base radius 1, anterior +y, septum −x, inferior −y, lateral +x), plus the
+        landmarks, centre curve, insertion angles per slab and ``mm_per_unit``.
+
+    Raises
+    ------
+    MeshError
+        Not a Mesh, no triangle of non-zero area, or a mesh under one unit across (metres).
+    OptionError
+        Bad ``segments``, ``radius``, ``n_sections``, ``median_window``, ``min_section_points``,
+        ``apex_cap`` or ``max_rv_gap_mm``.
+    LandmarkError
+        LV too short/coarse to cut sections; RV too far from the LV; RV inside the LV or
+        surrounding it; no slab with usable RV insertions.
+
+    References
+    ----------
+    Ma Y, et al. Cardiac unfold. IPCAI 2012, LNCS 7330, §2.1 (bull's-eye) and §4.1 (mm scale).
+    Cerqueira MD, et al. Circulation 105:539–542, 2002 (AHA 17-segment model).
+
+    Examples
+    --------
+    >>> from cardiac_unfold import phantoms
+    >>> ph = phantoms.lv_rv(n_vertices=1500)
+    >>> res = bullseye(ph.lv, ph.rv, segments=17, apex_cap=ph.apex_cap_fraction)
+    >>> bool((res.aha_segment == ph.true_segments_17)[~ph.near_border].all())
+    True
+    >>> round(res.mm_per_unit, 1)
+    75.0
+    """
+    _check_options(
+        lv, rv, segments, radius, n_sections, median_window, min_section_points, max_rv_gap_mm
+    )
+    apex_cap = aha.check_apex_cap(apex_cap) if segments == 17 else float(apex_cap)
+    V, F, VR = lv.V, lv.F, rv.V
+    w = aha.vertex_areas(V, F)
+    wr = aha.vertex_areas(VR, rv.F)
+    used, used_r = w > 0, wr > 0
+    _check_scale(V[used], "LV")
+    _check_scale(VR[used_r], "RV")
+
+    # 1. long axis, its sign, apex --------------------------------------------------------------
+    a, mu, _ = principal_axis(V, w)  # unreferenced vertices weigh 0
+    mu_rv = (wr[used_r, None] * VR[used_r]).sum(axis=0) / wr[used_r].sum()
+    rim = _basal_rim(V, F)
+    if (rim[1] - mu) @ a < 0 if rim is not None else (mu_rv - mu) @ a < 0:
+        a = -a
+    h = V @ a
+    apex_idx = int(np.flatnonzero(used)[np.argmin(h[used])])
+    apex = V[apex_idx].copy()
+    z = h - h[apex_idx]  # height above the apex along a, mm
+    sv = (mu_rv - mu) - ((mu_rv - mu) @ a) * a
+    ns = float(np.linalg.norm(sv))
+    ref = np.eye(3)[int(np.argmin(np.abs(a)))]
+    s = sv / ns if ns > 0 else np.cross(a, ref) / np.linalg.norm(np.cross(a, ref))
+    ant = np.cross(a, s)
+    frame = np.stack([s, ant, a], axis=1)  # columns: septal, anterior, axis
+    x, y = ((V - apex) @ frame[:, :2]).T
+
+    # 2. sections and Bézier control points --------------------------------------------------
+    if rim is not None:
+        base_center = rim[1]
+    else:
+        zmax = float(z[used].max())
+        top = used & (z >= zmax * (1.0 - 1.0 / n_sections))
+        base_center = (w[top, None] * V[top]).sum(axis=0) / w[top].sum()
+    H = float((base_center - apex) @ a)
+    Fs = F[:: max(1, F.shape[0] // 20000)]  # a sample of edges is enough for a length scale
+    edge_mm = float(np.median(np.linalg.norm(V[Fs[:, 1]] - V[Fs[:, 0]], axis=1)))
+    if not H > 3 * edge_mm:
+        raise LandmarkError(
+            f"the LV is too short along its long axis ({H:.3g} mm from apex to base, median edge"
+            f" {edge_mm:.3g} mm): no cross-sections can be cut; is this a whole LV surface?"
+        )
+    dz = H / n_sections
+    kbin = np.floor(z / dz).astype(np.int64)
+    inb = used & (kbin >= 0) & (kbin < n_sections)
+    kb = kbin[inb]
+    wb, xb, yb = w[inb], x[inb], y[inb]
+    cnt = np.bincount(kb, minlength=n_sections)
+    wsum = np.maximum(np.bincount(kb, wb, minlength=n_sections), 1e-300)
+    cx = np.bincount(kb, wb * xb, minlength=n_sections) / wsum
+    cy = np.bincount(kb, wb * yb, minlength=n_sections) / wsum
+    dxb, dyb = xb - cx[kb], yb - cy[kb]
+    gap = _slab_angular_gap(kb, np.arctan2(dyb, dxb), n_sections)
+    lv_ok = (cnt >= min_section_points) & (gap < 90.0)
+    if lv_ok.sum() < 2:
+        raise LandmarkError(
+            f"only {int(lv_ok.sum())} of {n_sections} cross-sections of the LV could be cut (a"
+            f" section needs ≥ {min_section_points} vertices all around the axis); the LV is too"
+            " short or too coarse: refine the mesh or pass fewer sections"
+        )
+    lv_rad = np.bincount(kb, np.hypot(dxb, dyb), minlength=n_sections) / np.maximum(cnt, 1)
+    zk = (np.arange(n_sections) + 0.5) * dz
+    P = [apex]
+    for frac in (1.0 / 3.0, 2.0 / 3.0):
+        px = np.interp(frac * H, zk[lv_ok], cx[lv_ok])
+        py = np.interp(frac * H, zk[lv_ok], cy[lv_ok])
+        P.append(apex + px * s + py * ant + frac * H * a)
+    ctrl = np.stack([*P, base_center])
+    cf = (ctrl - apex) @ frame  # control points in the (s, ant, a) frame; heights 0, H/3, 2H/3, H
+    ts = np.linspace(0.0, 1.0, _N_CURVE_SAMPLES)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(bezier_points(cf, ts), axis=0), axis=1))]
+    L = float(arc[-1])
+    rad_of_t = arc / L if radius == "arclength" else ts
+
+    # RV plausibility ----------------------------------------------------------------------------
+    lv_med_rad = float(np.median(lv_rad[lv_ok]))
+    if ns < 0.25 * lv_med_rad:
+        raise LandmarkError(
+            f"the RV centroid lies on the LV long axis ({ns:.1f} mm from it, LV radius"
+            f" {lv_med_rad:.1f} mm): the RV is inside the LV or surrounds it; pass the RV surface"
+            " (not a biventricular or epicardial one) and check that LV and RV are not swapped"
+        )
+
+    # 3. RV insertions per slab -----------------------------------------------------------------
+    QR = (VR - apex) @ frame
+    kr = np.floor(QR[:, 2] / dz).astype(np.int64)
+    idx_r = np.flatnonzero(used_r & (kr >= 0) & (kr < n_sections))
+    kr = kr[idx_r]
+    if idx_r.size == 0:
+        raise LandmarkError(
+            "the RV does not touch the LV's side: no RV vertex lies between the LV's apex and base"
+            " levels; are both meshes from the same case, in the same coordinates and units?"
+        )
+    Ck = bezier_points(cf, zk / H)  # LV centre of each slab: the curve point at its height
+    cnt_r = np.bincount(kr, minlength=n_sections)
+    wrk = wr[idx_r]
+    wr_sum = np.maximum(np.bincount(kr, wrk, minlength=n_sections), 1e-300)
+    rx = np.bincount(kr, wrk * QR[idx_r, 0], minlength=n_sections) / wr_sum
+    ry = np.bincount(kr, wrk * QR[idx_r, 1], minlength=n_sections) / wr_sum
+    gam = np.arctan2(ry - Ck[:, 1], rx - Ck[:, 0])  # each slab's reference line LV → RV centre
+    drx = QR[idx_r, 0] - Ck[kr, 0]
+    dry = QR[idx_r, 1] - Ck[kr, 1]
+    alpha = np.mod(np.arctan2(dry, drx) - gam[kr] + np.pi, 2 * np.pi) - np.pi
+    rho = np.hypot(drx, dry)
+    # radial distance of each RV vertex outside the LV wall (mean radius of its slab); a cheap
+    # stand-in for the RV–LV distance, exact for circular sections
+    wall = np.interp(zk, zk[lv_ok], lv_rad[lv_ok])[kr]
+    gap_mm = float((rho - wall).min())
+    if gap_mm > max_rv_gap_mm:
+        raise LandmarkError(
+            f"the RV does not touch the LV's side: it is {gap_mm:.1f} mm from the LV wall at the"
+            f" nearest (allowed: max_rv_gap_mm = {max_rv_gap_mm:g} mm); are both meshes from the"
+            " same case, in the same coordinates and units?"
+        )
+    inside = rho < 0.8 * wall
+    if idx_r.size and inside.mean() > 0.5:
+        raise LandmarkError(
+            f"{100 * inside.mean():.0f} % of the RV vertices lie inside the LV cavity: LV and RV"
+            " swapped, or an RV that is not beside the LV"
+        )
+    imax, imin = _group_argextreme(kr, alpha, n_sections)
+    ok_r = cnt_r >= min_section_points
+    a_max = np.where(ok_r, alpha[np.maximum(imax, 0)] if idx_r.size else 0.0, np.nan)
+    a_min = np.where(ok_r, alpha[np.maximum(imin, 0)] if idx_r.size else 0.0, np.nan)
+    span = a_max - a_min
+    surround = ok_r & (span >= np.radians(330.0))
+    if ok_r.any() and surround[ok_r].mean() > 0.5:
+        raise LandmarkError(
+            "the RV surrounds the LV in most cross-sections (no free wall left): pass the RV"
+            " surface, not a biventricular or epicardial surface"
+        )
+    cand = ok_r & ~surround & (span > np.radians(10.0))
+    if not cand.any():
+        raise LandmarkError(
+            f"no cross-section has ≥ {min_section_points} RV vertices beside the LV, so the RV"
+            " insertions cannot be found: does the RV overlap the LV along its long axis?"
+        )
+    # the RV's tip (and any partial basal section) is not a crescent: its angular extremes are
+    # not the insertions; such slabs count as beyond the RV (their angles are held)
+    valid = cand & (span >= 0.5 * np.median(span[cand]))
+    vidx = np.flatnonzero(valid)
+    va = np.unwrap(gam[vidx] + a_max[vidx])
+    vi = np.unwrap(gam[vidx] + a_min[vidx])
+    va += 2 * np.pi * np.round((np.pi / 3 - np.median(va)) / (2 * np.pi))
+    vi += 2 * np.pi * np.round((-np.pi / 3 - np.median(vi)) / (2 * np.pi))
+    keep = _robust_inliers(zk[vidx], va, min_tol=np.radians(10.0)) & _robust_inliers(
+        zk[vidx], vi, min_tol=np.radians(10.0)
+    )
+    vidx, va, vi = vidx[keep], va[keep], vi[keep]
+    if median_window > 1 and va.size > 2:
+        wdw = min(median_window, va.size if va.size % 2 else va.size - 1)
+        va = median_filter(va, size=wdw, mode="nearest")
+        vi = median_filter(vi, size=wdw, mode="nearest")
+    ok_span = (va - vi > np.radians(10.0)) & (va - vi < np.radians(350.0))
+    if not ok_span.any():
+        raise LandmarkError("the RV insertion angles are inconsistent in every cross-section")
+    vidx, va, vi = vidx[ok_span], va[ok_span], vi[ok_span]
+    valid = np.zeros(n_sections, dtype=bool)
+    valid[vidx] = True
+    th_ant = np.full(n_sections, np.nan)
+    th_inf = np.full(n_sections, np.nan)
+    th_ant[vidx], th_inf[vidx] = va, vi
+    ins_pts = np.full((n_sections, 2, 3), np.nan)
+    ins_pts[vidx, 0] = VR[idx_r[imax[vidx]]]
+    ins_pts[vidx, 1] = VR[idx_r[imin[vidx]]]
+    r_k = np.interp(zk / H, ts, rad_of_t)
+
+    # 4. per-vertex polar coordinates, 5. segments -------------------------------------------------
+    # start at the curve point of the vertex's height (the curve's height is linear in t: H·t);
+    # two Newton steps reach 1e-7 of the KD-tree global nearest on the patient meshes
+    t_v = project_onto_bezier(cf, np.stack([x, y, z], axis=1), t0=z / H, newton_steps=2)
+    fi = t_v * (_N_CURVE_SAMPLES - 1)  # uniform table lookup of the radius (faster than interp)
+    i0 = np.minimum(fi.astype(np.int64), _N_CURVE_SAMPLES - 2)
+    fi -= i0
+    r_v = np.clip(rad_of_t[i0] * (1.0 - fi) + rad_of_t[i0 + 1] * fi, 0.0, 1.0)
+    C = _power_basis(cf)
+    bx = C[0, 0] + t_v * (C[1, 0] + t_v * (C[2, 0] + t_v * C[3, 0]))
+    by = C[0, 1] + t_v * (C[1, 1] + t_v * (C[2, 1] + t_v * C[3, 1]))
+    theta = np.arctan2(y - by, x - bx)
+    omega = warp_angle(theta, np.interp(r_v, r_k[vidx], va), np.interp(r_v, r_k[vidx], vi))
+    phi = np.pi - omega
+    xy = np.stack([r_v * np.cos(phi), r_v * np.sin(phi)], axis=1)
+    seg = aha.segments_from_polar(r_v, np.degrees(phi), segments=segments, apex_cap=apex_cap)
+
+    out = lv.with_point_data(aha_segment=seg, bullseye=xy, source_id=lv.source_id())
+    return Bullseye(
+        mesh=out,
+        apex=apex,
+        base_center=np.asarray(base_center, dtype=np.float64),
+        axis=a,
+        septal_dir=s,
+        anterior_dir=ant,
+        bezier_control_points=ctrl,
+        section_height_mm=zk,
+        section_radius=r_k,
+        section_valid=valid,
+        anterior_insertion_deg=np.degrees(th_ant),
+        inferior_insertion_deg=np.degrees(th_inf),
+        insertion_points=ins_pts,
+        mm_per_unit=H,
+        curve_length_mm=L,
+        segments=int(segments),
+        radius_mode=radius,
+        apex_cap=float(apex_cap),
+    )
