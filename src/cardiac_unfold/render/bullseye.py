@@ -167,14 +167,14 @@ def plot_bullseye(
         ax.text(tx, ty, text, ha=ha, va=va, fontsize=11, fontweight="bold", color="#222222")
     ax.set_aspect("equal")
     ax.set_xlim(-1.55, 1.55)
-    ax.set_ylim(-1.45, 1.32)
+    ax.set_ylim(-1.62, 1.32)
     ax.axis("off")
     model = f"AHA {segments}-segment model"
     ax.set_title(title or f"LV bull's-eye ({model})", fontsize=12)
     ax.text(
         0.0,
-        -1.44,
-        f"seen from the apex; apex at centre, base at rim; radius 1 = {result.mm_per_unit:.1f} mm"
+        -1.61,
+        f"seen from the apex; apex at centre, base at rim\nradius 1 = {result.mm_per_unit:.1f} mm"
         f" (apex–mitral, {result.radius_mode})",
         ha="center",
         va="bottom",

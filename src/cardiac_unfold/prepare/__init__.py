@@ -1,0 +1,1 @@
+"""Preparation: segmentation → surface, cutting at the MV and PV ostia, landmarks, orientation."""

@@ -1,0 +1,897 @@
+"""Open a closed LA surface at the mitral valve, the pulmonary veins and the appendage.
+
+Karim et al. (2014, §2.1.4) cut each LA by hand in MeshLab: around the mitral valve annulus (the
+outer boundary of the unfold) and at each vein and the appendage (holes in the unfold). Here the
+cuts are automatic. :func:`open_la` removes each vein and the appendage by one of
+
+* **labels** — the point array ``autolabels`` (LASC convention: 37 LAA, 76 RIPV, 77 RSPV, 78 LIPV,
+  79 LSPV): every triangle with a vertex of that label is removed (the largest connected patch of
+  it, so stray labelled vertices elsewhere do not make holes); the hole rim is the label border;
+* **planes** — ``Plane(point, normal)`` per name: the triangles whose centroid lies on the side the
+  normal points to, *only the connected part of that side whose cut ring is nearest the point*
+  (so a plane at a vein's ostium does not cut the far side of the body);
+* **points** — one point on or in each vein / the appendage: the ostium is found by geodesic rings
+  (:mod:`cardiac_unfold.prepare.ostia`) and cut by the plane fitted to its ring, removing the part
+  on the vein's side (falls back to the geodesic ring itself if that plane would take more than
+  the vein);
+
+and the mitral valve by a plane (given, e.g. LASC's ``mitralplane.csv``, or found automatically by
+:func:`cardiac_unfold.prepare.mitral.auto_mitral_plane`).
+
+Then the cut is cleaned (:func:`prune_cut`: ears, dangling triangles and bowtie fans are removed
+until every hole is a simple loop; only the largest piece is kept), holes that belong to no cut and
+are shorter than ``fill_holes_below_mm`` are filled, and the vertices on plane cuts are moved onto
+their plane (``snap``; a vertex moves by at most 0.75 edge lengths and never flips a triangle).
+
+The result keeps the input's vertices, in order, that remain (``source_id`` maps back) and every
+point array, and adds ``ostium`` (int32): the code of the loop a vertex lies on, 0 elsewhere
+(:data:`OSTIUM_CODES`: 1 MV, 2 LSPV, 3 LIPV, 4 RSPV, 5 RIPV, 6 LAA, 7 other defects).
+
+References
+----------
+Karim R et al. Surface flattening of the human left atrium and proof-of-concept clinical
+applications. Comput Med Imaging Graph 38(4):251–266, 2014.
+Tobon-Gomez C et al. Benchmark for algorithms segmenting the left atrium from 3D CT and MRI
+datasets. IEEE TMI 34(7), 2015 (labels, ``mitralplane.csv``).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
+from cardiac_unfold.mesh.checks import degenerate_faces, repair
+from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.mesh.geometry import face_areas, face_normals
+from cardiac_unfold.mesh.io import CardiacUnfoldWarning
+from cardiac_unfold.mesh.topology import (
+    boundary_loops,
+    connected_face_components,
+    directed_edges,
+    edge_topology,
+    loop_length,
+)
+
+__all__ = [
+    "LASC_LABELS",
+    "OSTIUM_CODES",
+    "OPENING_NAMES",
+    "Plane",
+    "CutLoop",
+    "OpenedLA",
+    "open_la",
+    "plane_region",
+    "label_region",
+    "prune_cut",
+    "fill_hole",
+    "parse_named_point",
+    "parse_named_plane",
+]
+
+#: LASC'13 ``autolabels`` convention (Tobon-Gomez et al. 2015).
+LASC_LABELS = MappingProxyType(
+    {"body": 36, "LAA": 37, "RIPV": 76, "RSPV": 77, "LIPV": 78, "LSPV": 79}
+)
+#: Code of each loop in the output point array ``ostium`` (0: the vertex is on no loop).
+OSTIUM_CODES = MappingProxyType(
+    {"MV": 1, "LSPV": 2, "LIPV": 3, "RSPV": 4, "RIPV": 5, "LAA": 6, "DEFECT": 7}
+)
+#: Names of the openings other than the MV, in output order.
+OPENING_NAMES = ("LSPV", "LIPV", "RSPV", "RIPV", "LAA")
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64).reshape(3)
+    n = float(np.linalg.norm(v))
+    if not np.isfinite(n) or n < 1e-12:
+        raise OptionError(f"normal {v.tolist()} has zero length; give a direction NX,NY,NZ")
+    return v / n
+
+
+@dataclass(frozen=True, eq=False)
+class Plane:
+    """A cutting plane: the side ``normal`` points to is removed.
+
+    Attributes
+    ----------
+    point : (3,) float64, mm
+    normal : (3,) float64, unit
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+
+    def __post_init__(self):
+        p = np.asarray(self.point, dtype=np.float64).reshape(-1)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise OptionError(f"plane point {self.point!r} is not three finite coordinates (mm)")
+        for name, a in (("point", p), ("normal", _unit(self.normal))):
+            a = a.copy()
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    def signed_distance(self, X) -> np.ndarray:
+        """``(X - point) · normal`` in mm (positive on the removed side)."""
+        return (np.asarray(X, dtype=np.float64) - self.point) @ self.normal
+
+    def to_dict(self) -> dict:
+        return {"point_mm": self.point.tolist(), "normal": self.normal.tolist()}
+
+
+@dataclass(frozen=True, eq=False)
+class CutLoop:
+    """One boundary loop of an opened LA.
+
+    Attributes
+    ----------
+    name : str
+        ``MV``, ``LSPV``, ``LIPV``, ``RSPV``, ``RIPV``, ``LAA`` or ``DEFECT<k>``.
+    code : int
+        Its value in the ``ostium`` point array (:data:`OSTIUM_CODES`).
+    vertices : (k,) int64
+        Output-mesh vertex indices, in loop order (surface on the left, normals up).
+    centroid : (3,) float64, mm
+        Length-weighted centroid of the loop.
+    normal : (3,) float64, unit
+        Normal of the loop's best-fit plane, pointing out of the LA body into what was removed
+        (the vein, the appendage, the ventricle).
+    perimeter_mm : float, mm
+    radius_mm : float, mm
+        Equivalent radius, perimeter / 2π.
+    method : str
+        How the opening was made: ``labels``, ``plane``, ``point``, ``ring`` (a point-mode cut along
+        the geodesic ring), ``mv-plane``, ``mv-auto`` or ``defect``.
+    """
+
+    name: str
+    code: int
+    vertices: np.ndarray = field(repr=False)
+    centroid: np.ndarray
+    normal: np.ndarray
+    perimeter_mm: float
+    radius_mm: float
+    method: str
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "code": int(self.code),
+            "n_vertices": int(self.vertices.size),
+            "centroid_mm": [float(x) for x in self.centroid],
+            "normal": [float(x) for x in self.normal],
+            "perimeter_mm": float(self.perimeter_mm),
+            "radius_mm": float(self.radius_mm),
+            "method": self.method,
+            "vertices": [int(v) for v in self.vertices],
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class OpenedLA:
+    """An LA surface opened at the mitral valve with one hole per vein and the appendage.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The opened surface. Vertices are a subsequence of the input's (point array ``source_id``,
+        int64, maps each to its input index); every input point array is kept; ``ostium`` (int32)
+        holds the loop code of loop vertices (:data:`OSTIUM_CODES`), 0 elsewhere.
+    loops : mapping of str to (k,) int64
+        Loop name → its vertex indices (output mesh), in loop order.
+    info : mapping of str to CutLoop
+        Loop name → centroid, normal, perimeter and how it was cut. The MV comes first.
+    mv_plane : Plane or None
+        The plane the MV was cut with.
+    actions : tuple of str
+        What was done, in words (repairs, fills, fallbacks).
+    """
+
+    mesh: Mesh
+    loops: Mapping[str, np.ndarray]
+    info: Mapping[str, CutLoop]
+    mv_plane: Plane | None
+    actions: tuple[str, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "loops", MappingProxyType(dict(self.loops)))
+        object.__setattr__(self, "info", MappingProxyType(dict(self.info)))
+
+    @property
+    def mv(self) -> CutLoop:
+        """The mitral-valve rim."""
+        return self.info["MV"]
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (the sidecar of ``cardiac-unfold prepare --json``)."""
+        return {
+            "n_vertices": self.mesh.n_vertices,
+            "n_faces": self.mesh.n_faces,
+            "loops": {k: v.to_dict() for k, v in self.info.items()},
+            "mv_plane": None if self.mv_plane is None else self.mv_plane.to_dict(),
+            "mv_is_longest": bool(
+                max(self.info.values(), key=lambda c: c.perimeter_mm).name == "MV"
+            ),
+            "ostium_codes": dict(OSTIUM_CODES),
+            "actions": list(self.actions),
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing (shared by the CLI commands)
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def _name(text: str, what: str, allowed) -> str:
+    name = text.strip().upper()
+    if name not in allowed:
+        raise OptionError(
+            f"unknown {what} name '{text}'; use one of {', '.join(allowed)}"
+        )
+    return name
+
+
+def _triple(text: str, what: str) -> np.ndarray:
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 3 or not all(re.fullmatch(_NUM, p) for p in parts):
+        raise OptionError(f"{what} '{text}' is not X,Y,Z (three numbers, comma separated)")
+    v = np.asarray([float(p) for p in parts])
+    if not np.isfinite(v).all():
+        raise OptionError(f"{what} '{text}' has a non-finite value")
+    return v
+
+
+def parse_named_point(text: str, *, allowed=OPENING_NAMES) -> tuple[str, np.ndarray]:
+    """Parse ``NAME:X,Y,Z`` (mm), e.g. ``LSPV:12.5,-3,40``.
+
+    Raises
+    ------
+    OptionError
+        Malformed text or a name not in ``allowed``.
+    """
+    if ":" not in text:
+        raise OptionError(f"'{text}' is not NAME:X,Y,Z (e.g. LSPV:12.5,-3,40)")
+    name, rest = text.split(":", 1)
+    return _name(name, "vein", allowed), _triple(rest, f"point of {name.strip()}")
+
+
+def parse_named_plane(text: str, *, allowed=OPENING_NAMES) -> tuple[str, Plane]:
+    """Parse ``NAME:PX,PY,PZ:NX,NY,NZ`` (point in mm, normal toward the removed side)."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise OptionError(
+            f"'{text}' is not NAME:PX,PY,PZ:NX,NY,NZ (a point and a normal pointing into the vein)"
+        )
+    name = _name(parts[0], "vein", allowed)
+    return name, Plane(_triple(parts[1], f"plane point of {name}"),
+                       _triple(parts[2], f"plane normal of {name}"))
+
+
+# ---------------------------------------------------------------------------------------------
+# regions
+
+
+@dataclass(frozen=True, eq=False)
+class _Topology:
+    """Edge incidence of one mesh, computed once and shared by the cutting steps."""
+
+    F: np.ndarray
+    half: np.ndarray  # (3m, 2) directed half-edges (see topology.directed_edges)
+    half_to_edge: np.ndarray  # (3m,)
+    edges: np.ndarray  # (e, 2)
+    face_count: np.ndarray  # (e,)
+    pair_edges: np.ndarray  # (k,) interior edges
+    pair_faces: np.ndarray  # (k, 2) their two faces
+    pair_half: np.ndarray  # (k, 2) their two half-edges
+
+
+def _topology(F: np.ndarray) -> _Topology:
+    topo = edge_topology(F)
+    interior = topo.face_count[topo.half_to_edge] == 2
+    hidx = np.flatnonzero(interior)
+    order = np.argsort(topo.half_to_edge[hidx], kind="stable")
+    hidx = hidx[order]
+    ph = np.stack([hidx[0::2], hidx[1::2]], axis=1)
+    return _Topology(F, directed_edges(F), topo.half_to_edge, topo.edges, topo.face_count,
+                     topo.half_to_edge[ph[:, 0]], ph // 3, ph)
+
+
+def _face_components(topo: _Topology, mask: np.ndarray) -> np.ndarray:
+    """Component label of each face in ``mask`` through shared edges (−1 outside the mask)."""
+    m = topo.F.shape[0]
+    pf = topo.pair_faces
+    p = pf[mask[pf[:, 0]] & mask[pf[:, 1]]]
+    G = sp.coo_matrix((np.ones(p.shape[0]), (p[:, 0], p[:, 1])), shape=(m, m))
+    _, lab = connected_components(G, directed=False)
+    out = np.full(m, -1, dtype=np.int64)
+    out[mask] = lab[mask]
+    return out
+
+
+def plane_region(mesh: Mesh, plane: Plane, *, exclude=None, prefer=None,
+                 _topo: _Topology | None = None) -> np.ndarray:
+    """Faces removed by a plane cut: the connected part of the far side that the cut is about.
+
+    The far side is the faces whose centroid has ``plane.signed_distance > 0``. Of its connected
+    parts (through shared edges), the one chosen is the one with the largest area in ``prefer``
+    when given, otherwise the one whose cut ring (the edges it shares with the near side) has its
+    centroid nearest ``plane.point``.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    plane : Plane
+    exclude : (m,) bool, optional
+        Faces that are never removed (e.g. already in another opening).
+    prefer : (m,) bool, optional
+
+    Returns
+    -------
+    (m,) bool
+        Empty (all False) when no face lies beyond the plane.
+    """
+    V, F = mesh.V, mesh.F
+    topo = _topo if _topo is not None else _topology(F)
+    s = plane.signed_distance(V[F].mean(axis=1))
+    beyond = s > 0
+    if exclude is not None:
+        beyond &= ~np.asarray(exclude, dtype=bool)
+    if not beyond.any():
+        return beyond
+    lab = _face_components(topo, beyond)
+    ids = np.unique(lab[beyond])
+    if ids.size == 1:
+        return beyond
+    A = face_areas(V, F)
+    if prefer is not None:
+        prefer = np.asarray(prefer, dtype=bool)
+        score = np.bincount(lab[beyond & prefer], weights=A[beyond & prefer],
+                            minlength=int(lab.max()) + 1)
+        best = int(np.argmax(score))
+        if score[best] > 0:
+            return lab == best
+    pairs = topo.pair_faces
+    a, b = lab[pairs[:, 0]], lab[pairs[:, 1]]
+    cut = (a >= 0) != (b >= 0)
+    comp = np.where(a[cut] >= 0, a[cut], b[cut])
+    mid = V[topo.edges[topo.pair_edges[cut]]].mean(axis=1)
+    n = int(lab.max()) + 1
+    cnt = np.bincount(comp, minlength=n)
+    cen = np.stack([np.bincount(comp, weights=mid[:, k], minlength=n) for k in range(3)], axis=1)
+    ok = cnt > 0
+    dist = np.full(n, np.inf)
+    dist[ok] = np.linalg.norm(cen[ok] / cnt[ok, None] - plane.point, axis=1)
+    return lab == int(np.argmin(dist))
+
+
+def label_region(mesh: Mesh, label: int, *, array: str = "autolabels",
+                 _topo: _Topology | None = None) -> np.ndarray:
+    """Faces with at least one vertex of ``label``: the largest connected patch of them.
+
+    Returns
+    -------
+    (m,) bool
+        All False when no vertex has the label.
+    """
+    lab = np.rint(np.asarray(mesh.point_data[array], dtype=np.float64)).astype(np.int64)
+    hit = (lab == int(label))[mesh.F].any(axis=1)
+    if not hit.any():
+        return hit
+    comp = _face_components(_topo if _topo is not None else _topology(mesh.F), hit)
+    sizes = np.bincount(comp[hit])
+    return comp == int(np.argmax(sizes))
+
+
+def prune_cut(F: np.ndarray, keep, n_vertices: int, *, max_iter: int = 500,
+              _topo: _Topology | None = None) -> np.ndarray:
+    """Clean a face selection so that its boundary is a set of simple loops on one piece.
+
+    Repeats until nothing changes: removes triangles with two or three boundary edges (ears and
+    dangling triangles) and the fans around bowtie vertices (a vertex where two boundary loops
+    touch), then keeps only the largest connected piece (through shared vertices).
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+    keep : (m,) bool
+        Faces kept before cleaning.
+    n_vertices : int
+
+    Returns
+    -------
+    (m,) bool
+        Faces kept after cleaning (a subset of ``keep``).
+
+    Examples
+    --------
+    >>> from cardiac_unfold import phantoms
+    >>> m = phantoms.hemisphere(n_vertices=300)
+    >>> keep = np.ones(m.n_faces, bool)
+    >>> keep[::7] = False                      # punch scattered holes
+    >>> bool(prune_cut(m.F, keep, m.n_vertices).sum() < keep.sum())
+    True
+    """
+    topo = _topo if _topo is not None else _topology(F)
+    keep = np.asarray(keep, dtype=bool).copy()
+    hface = np.arange(3 * F.shape[0]) // 3
+    for _ in range(max_iter):
+        if not keep.any():
+            return keep
+        hk = keep[hface]
+        kept_count = np.bincount(topo.half_to_edge[hk], minlength=topo.edges.shape[0])
+        on_b = hk & (kept_count[topo.half_to_edge] == 1)
+        bad = keep & (on_b.reshape(-1, 3).sum(axis=1) >= 2)
+        bow = np.bincount(topo.half[on_b, 0], minlength=n_vertices) > 1
+        bad |= keep & bow[F].any(axis=1)
+        if not bad.any():
+            idx = np.flatnonzero(keep)
+            comp = connected_face_components(F[idx], n_vertices)
+            if (comp == 0).all():
+                return keep
+            bad = np.zeros_like(keep)
+            bad[idx[comp != 0]] = True
+        keep[bad] = False
+    raise TopologyError(  # pragma: no cover - each pass removes at least one face
+        "cleaning the cut did not converge; the surface is badly tangled near the cuts"
+    )
+
+
+def fill_hole(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Triangulate a boundary loop with its own vertices (ear clipping in its best-fit plane).
+
+    Parameters
+    ----------
+    V : (n, 3) float64, mm
+    loop : (k,) int64
+        A boundary loop as returned by :func:`~cardiac_unfold.mesh.topology.boundary_loops`
+        (surface on the left).
+
+    Returns
+    -------
+    (k − 2, 3) int64
+        New triangles, oriented consistently with the surrounding surface.
+    """
+    loop = np.asarray(loop, dtype=np.int64)[::-1]  # fill on the other side of the boundary
+    k = loop.size
+    if k < 3:
+        return np.empty((0, 3), dtype=np.int64)
+    P = V[loop]
+    c = P.mean(axis=0)
+    _, U = np.linalg.eigh((P - c).T @ (P - c))
+    Q = np.stack([(P - c) @ U[:, 2], (P - c) @ U[:, 1]], axis=1)  # the loop's best-fit plane
+    area2 = np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])
+    if area2 < 0:
+        Q[:, 1] = -Q[:, 1]
+    idx = list(range(k))
+    tris = []
+    guard = 0
+    while len(idx) > 3 and guard < 10 * k:  # small holes only: a Python loop is fine here
+        guard += 1
+        m = len(idx)
+        best = None
+        for a in range(m):
+            i0, i1, i2 = idx[a - 1], idx[a], idx[(a + 1) % m]
+            p0, p1, p2 = Q[i0], Q[i1], Q[i2]
+            cross = (p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0])
+            if cross <= 1e-12:
+                continue
+            inside = False
+            for j in idx:
+                if j in (i0, i1, i2):
+                    continue
+                d0 = (p1[0] - p0[0]) * (Q[j, 1] - p0[1]) - (p1[1] - p0[1]) * (Q[j, 0] - p0[0])
+                d1 = (p2[0] - p1[0]) * (Q[j, 1] - p1[1]) - (p2[1] - p1[1]) * (Q[j, 0] - p1[0])
+                d2 = (p0[0] - p2[0]) * (Q[j, 1] - p2[1]) - (p0[1] - p2[1]) * (Q[j, 0] - p2[0])
+                if d0 > 0 and d1 > 0 and d2 > 0:
+                    inside = True
+                    break
+            if not inside:
+                best = a
+                break
+        if best is None:  # degenerate projection (no strict ear): clip the first corner
+            best = 0
+        m = len(idx)
+        tris.append((idx[best - 1], idx[best], idx[(best + 1) % m]))
+        idx.pop(best)
+    tris.append(tuple(idx))
+    return loop[np.asarray(tris, dtype=np.int64)]
+
+
+# ---------------------------------------------------------------------------------------------
+# the pipeline
+
+
+def _loop_frame(V: np.ndarray, loop: np.ndarray, towards) -> tuple[np.ndarray, np.ndarray, float]:
+    P = V[loop]
+    Q = np.roll(P, -1, axis=0)
+    w = np.linalg.norm(Q - P, axis=1)
+    mid = 0.5 * (P + Q)
+    c = (mid * w[:, None]).sum(axis=0) / max(w.sum(), 1e-300)
+    X = (mid - c) * np.sqrt(w)[:, None]
+    _, U = np.linalg.eigh(X.T @ X)
+    n = U[:, 0]
+    if n @ (np.asarray(towards) - c) < 0:
+        n = -n
+    return c, n, float(w.sum())
+
+
+def _snap(V: np.ndarray, F: np.ndarray, verts: np.ndarray, plane: Plane,
+          max_move_mm: float) -> np.ndarray:
+    """Move ``verts`` onto ``plane`` (along its normal) where that moves them by at most
+    ``max_move_mm`` and flips no triangle."""
+    s = plane.signed_distance(V[verts])
+    ok = np.abs(s) <= max_move_mm
+    verts, s = verts[ok], s[ok]
+    if verts.size == 0:
+        return V
+    W = V.copy()
+    W[verts] -= s[:, None] * plane.normal
+    touched = np.zeros(V.shape[0], dtype=bool)
+    touched[verts] = True
+    fsel = np.flatnonzero(touched[F].any(axis=1))
+    for _ in range(5):
+        n0 = face_normals(V, F[fsel], unit=False)
+        n1 = face_normals(W, F[fsel], unit=False)
+        flip = np.einsum("ij,ij->i", n0, n1) <= 0.1 * np.einsum("ij,ij->i", n0, n0)
+        if not flip.any():
+            break
+        back = np.unique(F[fsel[flip]])
+        W[back] = V[back]
+    return W
+
+
+def _prepared(mesh: Mesh) -> tuple[Mesh, _Topology, list]:
+    """Check the input is a closed sphere-like surface; repair only when something needs it."""
+    topo = _topology(mesh.F)
+    if (topo.face_count == 1).any():
+        loops = boundary_loops(mesh.F, mesh.n_vertices)
+        raise TopologyError(
+            f"the LA mesh is already open ({len(loops)} boundary loops, the longest"
+            f" {loop_length(mesh.V, loops[0]):.0f} mm): flatten it with 'cardiac-unfold la'"
+            " directly; 'prepare' opens closed surfaces only"
+        )
+    F = mesh.F
+    ph = topo.pair_half
+    consistent = bool((topo.half[ph[:, 0], 0] == topo.half[ph[:, 1], 1]).all())
+    srt = np.sort(F, axis=1)
+    o = np.lexsort(srt.T[::-1])
+    dup = bool((srt[o[1:]] == srt[o[:-1]]).all(axis=1).any())
+    clean = (consistent and not dup and not (topo.face_count > 2).any()
+             and np.unique(F).size == mesh.n_vertices
+             and not degenerate_faces(mesh.V, F).any()
+             and bool((connected_face_components(F, mesh.n_vertices) == 0).all()))
+    if clean:
+        return mesh, topo, []
+    rep = repair(mesh, keep_largest=True)
+    return rep.mesh, _topology(rep.mesh.F), list(rep.actions)
+
+
+def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | None = None,
+            points: Mapping | None = None, mv_plane: Plane | None = None, mv_near=None,
+            label_array: str = "autolabels", fill_holes_below_mm: float = 15.0,
+            max_distance_mm: float = 15.0, snap: bool = True) -> OpenedLA:
+    """Open a closed LA surface at the mitral valve, the veins and the appendage.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Closed, manifold LA surface (mm).
+    labels : bool
+        Cut the veins and the appendage at their label borders (point array ``label_array``,
+        LASC convention :data:`LASC_LABELS`).
+    planes : mapping of str to Plane, optional
+        Name (``LSPV``, ``LIPV``, ``RSPV``, ``RIPV``, ``LAA``) → cutting plane (normal into the vein).
+    points : mapping of str to (3,) float, optional
+        Name → a point on or in that vein / the appendage (mm); its ostium is found automatically.
+        ``planes`` and ``points`` can be combined (different names); ``labels`` cannot.
+    mv_plane : Plane, optional
+        The MV plane, normal pointing into the ventricle. Default: automatic
+        (:func:`cardiac_unfold.prepare.mitral.auto_mitral_plane`, needs at least one vein cut).
+    mv_near : (3,) float, optional
+        For the automatic MV: a point on or near the valve (mm) that sets the plane's direction.
+    label_array : str
+        Point array holding the labels (default ``autolabels``).
+    fill_holes_below_mm : float, mm
+        Holes that belong to no cut and are shorter than this are filled (default 15 mm).
+    max_distance_mm : float, mm
+        Points mode: how far a vein point may be from the surface (default 15 mm).
+    snap : bool
+        Move the vertices of plane cuts onto their plane (default True).
+
+    Returns
+    -------
+    OpenedLA
+
+    Raises
+    ------
+    TopologyError
+        The mesh is already open, non-manifold, or not a sphere topologically (handles).
+    OptionError
+        No vein cut requested, unknown names, or conflicting modes.
+    LandmarkError
+        No labels in the mesh, a vein point that is not on a vein, no MV found, or the MV cut
+        runs into a vein opening.
+
+    Examples
+    --------
+    >>> from cardiac_unfold import phantoms
+    >>> ph = phantoms.la(closed=True, edge_mm=2.5)
+    >>> mv = Plane(ph.mv.center, ph.mv.normal)
+    >>> op = open_la(ph.mesh, labels=True, mv_plane=mv)
+    >>> sorted(op.loops)
+    ['LAA', 'LIPV', 'LSPV', 'MV', 'RIPV', 'RSPV']
+    """
+    from cardiac_unfold.prepare.mitral import auto_mitral_plane
+
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"expected a Mesh, got {type(mesh).__name__}")
+    planes = dict(planes or {})
+    points = dict(points or {})
+    for nm in [*planes, *points]:
+        if nm not in OPENING_NAMES:
+            raise OptionError(f"unknown vein name '{nm}'; use one of {', '.join(OPENING_NAMES)}")
+    both = sorted(set(planes) & set(points))
+    if both:
+        raise OptionError(f"{', '.join(both)} given both as a plane (--cut) and a point (--pv)")
+    if labels and (planes or points):
+        raise OptionError("--labels cuts every vein by its label; do not combine it with --cut/--pv")
+    if not (labels or planes or points):
+        raise OptionError(
+            "say where the veins are: --labels (point array 'autolabels'), --pv NAME:X,Y,Z or"
+            " --cut NAME:PX,PY,PZ:NX,NY,NZ"
+        )
+    if not (np.isfinite(fill_holes_below_mm) and fill_holes_below_mm >= 0):
+        raise OptionError(f"fill_holes_below_mm={fill_holes_below_mm}; expected >= 0 mm")
+    base, topo, actions = _prepared(mesh)
+    V, F = base.V, base.F
+    chi = base.n_vertices - topo.edges.shape[0] + base.n_faces
+    if chi != 2 and not (topo.face_count == 1).any():
+        raise TopologyError(
+            f"the closed LA surface has {(2 - chi) // 2} handle(s) (Euler characteristic {chi},"
+            " expected 2): a tunnel in the segmentation; close it (e.g. morphological closing of"
+            " the label volume) before opening the LA"
+        )
+    A = face_areas(V, F)
+    mean_edge = float(np.linalg.norm(V[topo.edges[:, 0]] - V[topo.edges[:, 1]], axis=1).mean())
+
+    regions: dict[str, np.ndarray] = {}
+    methods: dict[str, str] = {}
+    cut_planes: dict[str, Plane] = {}
+    if labels:
+        if label_array not in base.point_data:
+            raise LandmarkError(
+                f"the mesh has no point array '{label_array}' (arrays:"
+                f" {', '.join(base.point_data) or 'none'}); use --pv NAME:X,Y,Z or --cut instead"
+            )
+        for nm in OPENING_NAMES:
+            reg = label_region(base, LASC_LABELS[nm], array=label_array, _topo=topo)
+            if reg.any():
+                regions[nm] = reg
+                methods[nm] = "labels"
+        if not regions:
+            vals = np.unique(np.rint(np.asarray(base.point_data[label_array], dtype=float)))
+            raise LandmarkError(
+                f"'{label_array}' holds {vals[:10].tolist()} but none of the vein/appendage labels"
+                " (LASC: 37 LAA, 76 RIPV, 77 RSPV, 78 LIPV, 79 LSPV); use --pv or --cut instead"
+            )
+        missing = [nm for nm in OPENING_NAMES[:4] if nm not in regions]
+        if missing:
+            actions.append(f"no {', '.join(missing)} label: not cut")
+    taken = np.zeros(base.n_faces, dtype=bool)
+    for nm, pl in planes.items():
+        reg = plane_region(base, pl, exclude=taken, _topo=topo)
+        if not reg.any():
+            raise LandmarkError(
+                f"the {nm} plane (--cut {nm}:...) has no surface on its normal's side; the normal"
+                " must point from the body into the vein"
+            )
+        if A[reg].sum() > 0.5 * A.sum():
+            raise LandmarkError(
+                f"the {nm} plane would remove {100 * A[reg].sum() / A.sum():.0f}% of the surface;"
+                " its normal must point from the body into the vein (flip NX,NY,NZ?)"
+            )
+        regions[nm], methods[nm], cut_planes[nm] = reg, "plane", pl
+        taken |= reg
+    if points:
+        from cardiac_unfold.prepare.ostia import OstiumFinder
+
+        finder = OstiumFinder(base)
+        for nm, p in points.items():
+            ring = finder.find(p, name=nm, max_distance_mm=max_distance_mm)
+            pl = Plane(ring.centroid, ring.normal)
+            reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken, _topo=topo)
+            a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
+            if not reg.any() or a_reg > 1.5 * a_ring + 10 * mean_edge**2:
+                reg = ring.vein_faces & ~taken
+                methods[nm] = "ring"
+                actions.append(f"{nm}: cut along the geodesic ring (its plane reaches the body)")
+            else:
+                methods[nm] = "point"
+                cut_planes[nm] = pl
+            regions[nm] = reg
+            taken |= reg
+
+    # separate the openings by at least one ring of triangles
+    vein_union = np.zeros(base.n_faces, dtype=bool)
+    for nm in list(regions):
+        reg = regions[nm] & ~_dilate(F, vein_union, base.n_vertices)
+        regions[nm] = reg
+        vein_union |= reg
+
+    # the mitral valve
+    if mv_plane is not None:
+        mvp = mv_plane
+        mv_method = "mv-plane"
+        mv_reg = plane_region(base, mvp, exclude=_dilate(F, vein_union, base.n_vertices, 2),
+                              _topo=topo)
+        if not mv_reg.any():
+            raise LandmarkError(
+                "no surface lies beyond the MV plane (on its normal's side): check --mv-plane"
+                " (the normal points from the atrium into the ventricle)"
+            )
+    else:
+        pv = [nm for nm in OPENING_NAMES[:4] if nm in regions]
+        cents = np.asarray([_region_rim_centroid(base, regions[nm], topo) for nm in pv]).reshape(-1, 3)
+        mv_method = "mv-auto"
+        mvp, mv_reg = None, None
+        for frac in np.arange(0.70, 0.92, 0.03):
+            cand = auto_mitral_plane(base, vein_union, cents, mv_near=mv_near, fraction=float(frac))
+            reg = plane_region(base, cand, exclude=vein_union, _topo=topo)
+            if not reg.any():
+                break
+            if not (_dilate(F, reg, base.n_vertices, 2) & vein_union).any():
+                mvp, mv_reg = cand, reg
+                if frac > 0.70:
+                    actions.append(f"automatic MV plane moved out to {frac:.2f} of the body extent"
+                                   " to clear the vein openings")
+                break
+        if mvp is None:
+            raise LandmarkError(
+                "no mitral valve found automatically: the plane opposite the veins runs into a vein"
+                " or appendage opening; give the valve with --mv-plane PX,PY,PZ:NX,NY,NZ (or a"
+                " mitralplane.csv file)"
+            )
+    body_area = A[~vein_union].sum()
+    if A[mv_reg].sum() > 0.5 * body_area:
+        raise LandmarkError(
+            f"the MV cut would remove {100 * A[mv_reg].sum() / body_area:.0f}% of the LA body; the MV"
+            " plane normal must point from the atrium into the ventricle"
+        )
+    regions = {"MV": mv_reg, **regions}
+    methods["MV"] = mv_method
+    cut_planes["MV"] = mvp
+
+    # remove, clean
+    region_id = np.full(base.n_faces, -1, dtype=np.int64)
+    names = list(regions)
+    for i, nm in enumerate(names):
+        region_id[regions[nm] & (region_id < 0)] = i
+    keep = prune_cut(F, region_id < 0, base.n_vertices, _topo=topo)
+    out = base.submesh(keep)
+    vid = np.unique(F[keep])  # base index of each output vertex (submesh keeps the order)
+
+    # which cut each loop belongs to: votes of the removed faces around its vertices
+    loops = boundary_loops(out.F, out.n_vertices)
+    rm_faces = np.flatnonzero(~keep)
+    vf_rows = np.repeat(rm_faces, 3)
+    vf_cols = F[rm_faces].ravel()
+    owner = region_id[vf_rows]
+    has = owner >= 0
+    VR = sp.coo_matrix((np.ones(int(has.sum())), (vf_cols[has], owner[has])),
+                       shape=(base.n_vertices, len(names))).tocsr()
+    assigned: dict[str, list] = {nm: [] for nm in names}
+    unowned = []
+    for lp in loops:
+        votes = np.asarray(VR[vid[lp]].sum(axis=0)).ravel()
+        if votes.sum() == 0:
+            unowned.append(lp)
+            continue
+        order = np.argsort(-votes)
+        owner_nm = names[order[0]]
+        if votes.size > 1 and votes[order[1]] > 0.2 * votes[order[0]]:
+            other = names[order[1]]
+            if "MV" in (owner_nm, other):
+                raise LandmarkError(
+                    f"the MV cut runs into the {other if owner_nm == 'MV' else owner_nm} opening;"
+                    " give the valve with --mv-plane (or move it away from the veins)"
+                )
+            actions.append(f"the {owner_nm} and {other} openings merged into one hole")
+        assigned[owner_nm].append(lp)
+
+    Vout = np.array(out.V)
+    Fout = out.F
+    fills = []
+    info: dict[str, CutLoop] = {}
+    loops_out: dict[str, np.ndarray] = {}
+    centre = (V[F].mean(axis=1) * A[:, None]).sum(axis=0) / A.sum()
+    n_defect = 0
+    extra = []
+    for nm in names:
+        lps = sorted(assigned[nm], key=lambda lp: -loop_length(Vout, lp))
+        if not lps:
+            if nm == "MV":
+                raise LandmarkError("the MV cut left no rim; check --mv-plane")
+            actions.append(f"the {nm} cut left no hole (too small?)")
+            continue
+        extra += lps[1:]
+        lp = lps[0]
+        if snap and nm in cut_planes and cut_planes[nm] is not None:
+            Vout = _snap(Vout, Fout, lp, cut_planes[nm], 0.75 * mean_edge)
+        towards = V[F[regions[nm]]].mean(axis=(0, 1))
+        c, n, per = _loop_frame(Vout, lp, towards)
+        code = OSTIUM_CODES[nm]
+        info[nm] = CutLoop(nm, code, lp, c, n, per, per / (2 * np.pi), methods[nm])
+        loops_out[nm] = lp
+    for lp in [*extra, *unowned]:
+        per = loop_length(Vout, lp)
+        if per < fill_holes_below_mm:
+            fills.append(fill_hole(Vout, lp))
+            actions.append(f"filled a {lp.size}-vertex hole ({per:.1f} mm)")
+        else:
+            n_defect += 1
+            nm = f"DEFECT{n_defect}"
+            c, n, per = _loop_frame(Vout, lp, 2 * Vout[lp].mean(axis=0) - centre)
+            info[nm] = CutLoop(nm, OSTIUM_CODES["DEFECT"], lp, c, n, per, per / (2 * np.pi),
+                               "defect")
+            loops_out[nm] = lp
+            warnings.warn(
+                f"an unexplained {per:.0f} mm hole remains after opening the LA ({nm}); raise"
+                " --fill-holes-below to fill it",
+                CardiacUnfoldWarning,
+                stacklevel=2,
+            )
+    cd = dict(out.cell_data)
+    if fills:
+        T = np.vstack(fills)
+        # new triangles take the cell values of a triangle sharing their first vertex
+        first = np.full(out.n_vertices, -1, dtype=np.int64)
+        first[Fout[:, 0]] = np.arange(out.n_faces)
+        first[Fout[:, 1]] = np.arange(out.n_faces)
+        first[Fout[:, 2]] = np.arange(out.n_faces)
+        src = first[T[:, 0]]
+        cd = {k: np.concatenate([v, v[src]]) for k, v in cd.items()}
+        Fout = np.vstack([Fout, T])
+    code_arr = np.zeros(out.n_vertices, dtype=np.int32)
+    for c in info.values():
+        code_arr[c.vertices] = c.code
+    result = Mesh(Vout, Fout, point_data={**out.point_data, "ostium": code_arr}, cell_data=cd)
+    order = ["MV", *[k for k in OPENING_NAMES if k in info],
+             *sorted(k for k in info if k.startswith("DEFECT"))]
+    info = {k: info[k] for k in order}
+    loops_out = {k: loops_out[k] for k in order}
+    longest = max(info.values(), key=lambda c: c.perimeter_mm)
+    if longest.name != "MV":
+        warnings.warn(
+            f"the MV rim ({info['MV'].perimeter_mm:.0f} mm) is not the longest loop ({longest.name},"
+            f" {longest.perimeter_mm:.0f} mm): pass --mv-near X,Y,Z to 'cardiac-unfold la'",
+            CardiacUnfoldWarning,
+            stacklevel=2,
+        )
+    return OpenedLA(result, loops_out, info, mvp, tuple(actions))
+
+
+def _dilate(F: np.ndarray, faces: np.ndarray, n_vertices: int, rings: int = 1) -> np.ndarray:
+    """Faces sharing a vertex with ``faces``, grown ``rings`` times."""
+    out = np.asarray(faces, dtype=bool).copy()
+    for _ in range(rings):
+        vmask = np.zeros(n_vertices, dtype=bool)
+        vmask[F[out].ravel()] = True
+        out = vmask[F].any(axis=1)
+    return out
+
+
+def _region_rim_centroid(mesh: Mesh, region: np.ndarray, topo: _Topology) -> np.ndarray:
+    """Centroid of the edges between a face region and the rest (its cut ring), mm."""
+    pf = topo.pair_faces
+    rim = region[pf[:, 0]] != region[pf[:, 1]]
+    if not rim.any():
+        return mesh.V[mesh.F[region]].mean(axis=(0, 1))
+    return mesh.V[topo.edges[topo.pair_edges[rim]]].mean(axis=(0, 1))
