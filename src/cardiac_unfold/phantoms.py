@@ -44,16 +44,16 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.spatial import Delaunay, cKDTree
 
+from cardiac_unfold.anatomy import LASC_LABELS
 from cardiac_unfold.errors import OptionError
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import face_areas
 from cardiac_unfold.mesh.topology import (
-    boundary_halfedges,
     boundary_loops,
     connected_face_components,
-    edge_topology,
     nonmanifold_edges,
 )
+from cardiac_unfold.prepare.cut import prune_cut
 
 __all__ = [
     "PHANTOM_NAMES",
@@ -86,10 +86,6 @@ PHANTOM_NAMES: tuple[str, ...] = (
     "rv",
 )
 
-#: LASC ``autolabels`` convention used by the LA phantom (body, appendage, the four veins).
-LASC_LABELS = MappingProxyType(
-    {"body": 36, "LAA": 37, "RIPV": 76, "RSPV": 77, "LIPV": 78, "LSPV": 79}
-)
 
 # Poisson-disc sampling constants, measured on this sampler (random maximal independent set of
 # 8x oversampled uniform candidates): interior density ~ _PACKING / r^2 vertices per mm^2, and
@@ -697,32 +693,6 @@ def _project_to_field(V: np.ndarray, tubes, *, n_iter: int = 4, eps: float = 1e-
     return V
 
 
-def _prune_cut(F: np.ndarray, keep: np.ndarray, n_vertices: int) -> np.ndarray:
-    """Clean the boundary left by removing faces: drop ears, bowties and small pieces.
-
-    Repeats until stable: faces with two or three boundary edges (ears, dangling triangles), faces
-    around vertices where two boundary loops touch (bowties) and faces outside the largest
-    component are removed. Returns the new keep mask.
-    """
-    keep = keep.copy()
-    for _ in range(200):
-        idx = np.flatnonzero(keep)
-        Fk = F[idx]
-        topo = edge_topology(Fk)
-        on_boundary = (topo.face_count[topo.half_to_edge] == 1).reshape(-1, 3)
-        bad = on_boundary.sum(axis=1) >= 2
-        bh = boundary_halfedges(Fk, topo)
-        bowtie = np.bincount(bh[:, 0], minlength=n_vertices) > 1
-        bad |= bowtie[Fk].any(axis=1)
-        if not bad.any():
-            comp = connected_face_components(Fk, n_vertices)
-            if (comp == 0).all():
-                return keep
-            bad = comp != 0
-        keep[idx[bad]] = False
-    raise RuntimeError("cutting the LA phantom did not converge")  # pragma: no cover
-
-
 def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhantom:
     """Left-atrium phantom: ellipsoidal body, four pulmonary veins, appendage and mitral valve.
 
@@ -824,7 +794,7 @@ def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhanto
         return LAPhantom(mesh=mesh, ostia=ostia, mv=mv, closed=True)
 
     drop_v = (labels != LASC_LABELS["body"]) | ((V - mv_center) @ m_dir > 0.0)
-    keep = _prune_cut(F, ~drop_v[F].any(axis=1), V.shape[0])
+    keep = prune_cut(F, ~drop_v[F].any(axis=1), V.shape[0])
     cut = mesh.submesh(keep)
     _check_surface(cut, n_loops=6, what="open LA phantom")
     return LAPhantom(mesh=cut, ostia=ostia, mv=mv, closed=False)

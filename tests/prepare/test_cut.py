@@ -291,7 +291,3 @@ def test_open_or_handled_surfaces_are_refused(ph, mv):
     with pytest.raises(TopologyError, match="handle"):
         open_la(m, labels=True, mv_plane=mv)
 
-
-def test_label_convention_matches_the_phantoms():
-    # two definitions of the LASC convention exist (prepare and phantoms): they must agree
-    assert dict(LASC_LABELS) == dict(phantoms.LASC_LABELS)

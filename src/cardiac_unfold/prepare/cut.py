@@ -47,6 +47,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from cardiac_unfold.anatomy import LASC_LABELS, OPENING_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh.checks import degenerate_faces, repair
 from cardiac_unfold.mesh.core import Mesh
@@ -76,16 +77,6 @@ __all__ = [
     "parse_named_plane",
 ]
 
-#: LASC'13 ``autolabels`` convention (Tobon-Gomez et al. 2015).
-LASC_LABELS = MappingProxyType(
-    {"body": 36, "LAA": 37, "RIPV": 76, "RSPV": 77, "LIPV": 78, "LSPV": 79}
-)
-#: Code of each loop in the output point array ``ostium`` (0: the vertex is on no loop).
-OSTIUM_CODES = MappingProxyType(
-    {"MV": 1, "LSPV": 2, "LIPV": 3, "RSPV": 4, "RIPV": 5, "LAA": 6, "DEFECT": 7}
-)
-#: Names of the openings other than the MV, in output order.
-OPENING_NAMES = ("LSPV", "LIPV", "RSPV", "RIPV", "LAA")
 
 
 def _unit(v) -> np.ndarray:

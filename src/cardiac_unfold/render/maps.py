@@ -7,11 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cardiac_unfold.anatomy import LASC_NAMES
 from cardiac_unfold.errors import require
 from cardiac_unfold.mesh import write_atomic
-
-#: LASC label convention (../shared/data README): 36 body, 37 LAA, 76–79 pulmonary veins
-LASC_NAMES = {36: "body", 37: "LAA", 76: "RIPV", 77: "RSPV", 78: "LIPV", 79: "LSPV"}
 
 
 def plot_map(
