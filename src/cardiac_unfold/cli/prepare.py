@@ -52,11 +52,8 @@ examples:
 """
 
 
-def add_parser(sub):
-    p = sub.add_parser("prepare", help="open a closed LA (mesh or label volume) at the MV, veins, LAA",
-                       description=HELP, formatter_class=formatter)
-    p.add_argument("input", metavar="IN", help="closed LA mesh or label volume")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="opened mesh (.vtp recommended)")
+def add_cut_options(p, *, mv_near: bool = True) -> None:
+    """The options that say how to open a closed LA (shared by ``prepare`` and ``la``)."""
     p.add_argument("--labels", action="store_true",
                    help="cut the veins and LAA at their 'autolabels' borders")
     p.add_argument("--pv", action="append", default=[], metavar="NAME:X,Y,Z",
@@ -66,28 +63,40 @@ def add_parser(sub):
     p.add_argument("--mv-plane", metavar="PX,PY,PZ:NX,NY,NZ|FILE",
                    help="the MV plane (normal into the ventricle) or a mitralplane.csv file;"
                    " default: automatic")
-    p.add_argument("--mv-near", metavar="X,Y,Z",
-                   help="automatic MV: a point on or near the valve that sets its direction")
-    p.add_argument("--json", metavar="SIDECAR", help="write the loops (names, centroids, normals,"
-                   " perimeters, vertices) as JSON")
+    if mv_near:
+        p.add_argument("--mv-near", metavar="X,Y,Z",
+                       help="automatic MV: a point on or near the valve that sets its direction")
     p.add_argument("--edge-mm", type=float, default=1.0, metavar="MM",
                    help="label volumes: target edge length of the surface (default 1.0 mm)")
-    p.add_argument("--fill-holes-below", type=float, default=15.0, metavar="MM",
-                   help="fill leftover holes shorter than this (default 15 mm)")
     p.add_argument("--max-distance", type=float, default=15.0, metavar="MM",
                    help="--pv: how far a point may be from the surface (default 15 mm)")
-    add_units(p)
-    return p
 
 
-def run(args) -> int:
-    from cardiac_unfold.prepare.cut import open_la, parse_named_plane, parse_named_point
-    from cardiac_unfold.prepare.mitral import parse_mv_plane
+def wants_opening(args) -> bool:
+    """True when the options ask for the LA to be opened (cut options given)."""
+    return bool(args.labels or args.pv or args.cut or args.mv_plane)
+
+
+def load_surface(args):
+    """The input as a surface: a mesh file, or a label volume contoured first."""
     from cardiac_unfold.prepare.volume import is_volume_path, surface_from_labels
 
-    out = check_output(args.output)
-    if args.json:
-        check_output(args.json)
+    if is_volume_path(args.input):
+        mesh = surface_from_labels(args.input, edge_mm=args.edge_mm)
+        print(f"contoured {args.input}: {mesh.n_vertices} vertices, {mesh.n_faces} triangles")
+        return mesh
+    mesh = load(args.input, args.units)
+    if args.edge_mm != 1.0:
+        warnings.warn("--edge-mm applies to label volumes; a mesh keeps its own vertices",
+                      CardiacUnfoldWarning, stacklevel=1)
+    return mesh
+
+
+def open_from_args(args, mesh, *, fill_holes_below_mm: float = 15.0):
+    """Run :func:`cardiac_unfold.prepare.cut.open_la` with the options of :func:`add_cut_options`."""
+    from cardiac_unfold.prepare.cut import open_la, parse_named_plane, parse_named_point
+    from cardiac_unfold.prepare.mitral import parse_mv_plane
+
     points, planes = {}, {}
     for text in args.pv:
         name, p = parse_named_point(text)
@@ -100,16 +109,8 @@ def run(args) -> int:
             raise OptionError(f"--cut {name} given twice; one plane per vein")
         planes[name] = pl
     mv_plane = parse_mv_plane(args.mv_plane) if args.mv_plane else None
-    mv_near = parse_xyz(args.mv_near, what="--mv-near") if args.mv_near else None
-
-    if is_volume_path(args.input):
-        mesh = surface_from_labels(args.input, edge_mm=args.edge_mm)
-        print(f"contoured {args.input}: {mesh.n_vertices} vertices, {mesh.n_faces} triangles")
-    else:
-        mesh = load(args.input, args.units)
-        if args.edge_mm != 1.0:
-            warnings.warn("--edge-mm applies to label volumes; a mesh keeps its own vertices",
-                          CardiacUnfoldWarning, stacklevel=1)
+    near = getattr(args, "mv_near", None)
+    mv_near = parse_xyz(near, what="--mv-near") if near else None
     labels = args.labels
     if not (labels or points or planes):
         if "autolabels" not in mesh.point_data:
@@ -118,17 +119,43 @@ def run(args) -> int:
                 " --pv NAME:X,Y,Z (or --cut NAME:PX,PY,PZ:NX,NY,NZ)"
             )
         labels = True
-    op = open_la(mesh, labels=labels, planes=planes, points=points, mv_plane=mv_plane,
-                 mv_near=mv_near, fill_holes_below_mm=args.fill_holes_below,
-                 max_distance_mm=args.max_distance)
-    write_mesh(op.mesh, out)
-    print(f"wrote {out}: {op.mesh.n_vertices} vertices, {op.mesh.n_faces} triangles,"
-          f" {len(op.info)} loops")
+    return open_la(mesh, labels=labels, planes=planes, points=points, mv_plane=mv_plane,
+                   mv_near=mv_near, fill_holes_below_mm=fill_holes_below_mm,
+                   max_distance_mm=args.max_distance)
+
+
+def print_loops(op) -> None:
     for c in op.info.values():
         cen = ", ".join(f"{x:.1f}" for x in c.centroid)
         print(f"  {c.name:<7} {c.perimeter_mm:6.1f} mm  centroid ({cen})  [{c.method}]")
     for a in op.actions:
         print(f"  note: {a}")
+
+
+def add_parser(sub):
+    p = sub.add_parser("prepare", help="open a closed LA (mesh or label volume) at the MV, veins, LAA",
+                       description=HELP, formatter_class=formatter)
+    p.add_argument("input", metavar="IN", help="closed LA mesh or label volume")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="opened mesh (.vtp recommended)")
+    add_cut_options(p)
+    p.add_argument("--json", metavar="SIDECAR", help="write the loops (names, centroids, normals,"
+                   " perimeters, vertices) as JSON")
+    p.add_argument("--fill-holes-below", type=float, default=15.0, metavar="MM",
+                   help="fill leftover holes shorter than this (default 15 mm)")
+    add_units(p)
+    return p
+
+
+def run(args) -> int:
+    out = check_output(args.output)
+    if args.json:
+        check_output(args.json)
+    mesh = load_surface(args)
+    op = open_from_args(args, mesh, fill_holes_below_mm=args.fill_holes_below)
+    write_mesh(op.mesh, out)
+    print(f"wrote {out}: {op.mesh.n_vertices} vertices, {op.mesh.n_faces} triangles,"
+          f" {len(op.info)} loops")
+    print_loops(op)
     if args.json:
         write_json(args.json, {"input": args.input, "output": str(out), **op.to_dict()})
         print(f"wrote {args.json}")

@@ -1,0 +1,193 @@
+"""``cardiac-unfold la MESH -o OUT``: flatten a left atrium opened at the mitral valve."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from cardiac_unfold.cli._common import (
+    add_units,
+    check_output,
+    formatter,
+    load,
+    parse_xyz,
+    write_json,
+)
+from cardiac_unfold.mesh import write_mesh
+
+HELP = """\
+Flatten an LA surface opened at the mitral valve (MV) onto a square or a disc (Karim et al. 2014):
+the MV rim (the longest boundary loop) is spread over the 2D boundary by arc length and the
+surface is mapped inside it by minimising  lambda * conformal + (1 - lambda) * authalic  energy
+(Desbrun et al. 2002). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays a
+hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
+'source_id' and every input array; its cells are the real triangles only.
+
+example:
+  cardiac-unfold phantom la_open -o la.vtp
+  cardiac-unfold la la.vtp -o la_unfold.vtp --flat la_flat.vtp --json la_unfold.json
+  cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003_unfold.vtp \\
+      --boundary disc --lambda 0.5 --start=216,180,68
+
+Defaults: --boundary square, --lambda 1.0 (conformal: angle preserving, and the fastest solve),
+--method desbrun, --view epi (as seen from outside; the map is mirrored if the faces point
+inward), start = the rim vertex towards which the chamber leans over the valve (from the rim
+centroid towards the surface's area centroid, within the rim plane). Coordinates starting with
+'-' need '=': --start=-10,2,3. A --start or --mv-near farther than 20 mm from the rim is an error.
+If triangles fold in 2D (a warning says so) use --method mvc, which never folds.
+"""
+
+
+def add_parser(sub):
+    from cardiac_unfold.unfold.boundary import BOUNDARIES
+    from cardiac_unfold.unfold.la import METHODS, VIEWS
+    from cardiac_unfold.unfold.solvers import SOLVERS
+
+    p = sub.add_parser(
+        "la",
+        help="flatten a left atrium opened at the MV onto a square or disc",
+        description=HELP,
+        formatter_class=formatter,
+    )
+    p.add_argument(
+        "mesh", metavar="MESH", help="LA surface opened at the MV (.vtk .vtp .vtu .ply .stl .obj)"
+    )
+    p.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help="output mesh (.vtp recommended)"
+    )
+    p.add_argument(
+        "--boundary",
+        choices=BOUNDARIES,
+        default="square",
+        help="2D boundary of the map (default: square)",
+    )
+    p.add_argument(
+        "--lambda",
+        dest="lam",
+        type=float,
+        default=1.0,
+        metavar="L",
+        help="0 <= L <= 1: weight of the conformal term; 1 - L weighs the authalic term"
+        " (default: 1.0, conformal)",
+    )
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="desbrun",
+        help="desbrun: the lambda mix (default); mvc: mean-value weights, never fold;"
+        " tutte: uniform weights",
+    )
+    p.add_argument(
+        "--start",
+        metavar="X,Y,Z",
+        default=None,
+        help="the MV-rim vertex nearest this point (mm) goes to uv (0, 0) of the square or"
+        " angle 0 of the disc",
+    )
+    p.add_argument(
+        "--mv-near",
+        metavar="X,Y,Z",
+        default=None,
+        help="a point near the MV rim (mm): its boundary loop is the rim (default: the"
+        " longest loop)",
+    )
+    p.add_argument(
+        "--view",
+        choices=VIEWS,
+        default="epi",
+        help="epi: map as seen from outside (default); endo: from inside (mirrored)",
+    )
+    p.add_argument(
+        "--fill-holes-below",
+        dest="fill_below",
+        type=float,
+        default=None,
+        metavar="P_MM",
+        help="holes with perimeter below P_MM are small defects: reported apart from the"
+        " ostia, still open in OUT",
+    )
+    p.add_argument(
+        "--keep-largest", action="store_true", help="keep only the largest connected component"
+    )
+    p.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        default="auto",
+        help="sparse direct solver (default: auto = PARDISO for large meshes if installed)",
+    )
+    p.add_argument(
+        "--flat",
+        metavar="FILE",
+        default=None,
+        help="also write the map as a flat mesh, points (u, v, 0) mm, for ParaView",
+    )
+    p.add_argument(
+        "--json",
+        metavar="FILE",
+        default=None,
+        help="also write a JSON report (options, holes, flips, solver, timings)",
+    )
+    add_units(p)
+    return p
+
+
+def _timing_lines(res) -> str:
+    t = res.timings
+    return (
+        f"  prepare {t['prepare']:.3f} s, assembly {t['assembly']:.3f} s, factorization"
+        f" {t['factorization']:.3f} s, solve {t['solve']:.3f} s, total {t['total']:.3f} s"
+        f" ({res.solver})"
+    )
+
+
+def run(args) -> int:
+    from cardiac_unfold.unfold.la import unfold_la
+
+    out = check_output(args.output)
+    flat = check_output(args.flat) if args.flat else None
+    js = check_output(args.json) if args.json else None
+    start = parse_xyz(args.start, what="--start") if args.start is not None else None
+    mv_near = parse_xyz(args.mv_near, what="--mv-near") if args.mv_near is not None else None
+    mesh = load(args.mesh, args.units)
+    res = unfold_la(
+        mesh,
+        boundary=args.boundary,
+        lam=args.lam,
+        method=args.method,
+        start_xyz=start,
+        mv_near_xyz=mv_near,
+        fill_holes_below_mm=args.fill_below,
+        view=args.view,
+        keep_largest=args.keep_largest,
+        solver=args.solver,
+    )
+    write_mesh(res.mesh, out)
+    if flat is not None:
+        write_mesh(res.flat_mesh(), flat)
+    if js is not None:
+        d = {
+            "input": str(Path(args.mesh)),
+            "output": str(out),
+            "flat": str(flat) if flat else None,
+            **res.to_dict(),
+        }
+        write_json(js, d)
+    holes = (
+        ", ".join(
+            f"{h.perimeter_mm:.1f} mm" + (f" (label {h.label})" if h.label is not None else "")
+            for h in res.holes
+        )
+        or "none"
+    )
+    size = (
+        f"square side {res.scale:.1f} mm"
+        if res.boundary == "square"
+        else f"disc radius {res.scale:.1f} mm"
+    )
+    print(
+        f"wrote {out}: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} triangles, {size},"
+        f" {len(res.holes)} holes ({holes}), {res.n_flipped} flipped"
+    )
+    if sys.stderr.isatty():
+        print(_timing_lines(res), file=sys.stderr)
+    return 0

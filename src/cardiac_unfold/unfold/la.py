@@ -1,0 +1,758 @@
+"""Flatten a left atrium opened at the mitral valve onto a square or a disc (Karim et al. 2014).
+
+The LA surface, cut at the mitral valve (MV) and open at the pulmonary-vein ostia and the LAA, is
+mapped one-to-one onto a fixed convex 2D boundary by minimising
+
+.. math:: E = \\lambda E_A + (1 - \\lambda) E_\\chi
+
+(Karim et al. 2014, eq. 7): ``E_A`` the Dirichlet (conformal) energy with cotangent weights,
+``E_χ`` Desbrun's authalic energy with χ-weights (Desbrun, Meyer & Alliez 2002). The MV rim is the
+fixed boundary, spread over the square or the circle by arc length; every other boundary loop is a
+hole, closed for the solve only by a fan to a virtual centre vertex and kept open in the output.
+
+Design choices (each also stated where it is implemented)
+--------------------------------------------------------
+* **Mixing** (``0 < λ < 1``): the cotangent weights are dimensionless, the χ-weights are in
+  1/mm², so each of the two weight sets is normalised *per vertex* by the sum of the absolute
+  values of its weights in that vertex's equation before mixing::
+
+      Σ_j [λ a_ij / Σ_k |a_ik| + (1 − λ) χ_ij / Σ_k |χ_ik|] (u_i − u_j) = 0.
+
+  Any per-row factor keeps linear precision (each weight set has it row by row), uniform scaling
+  of the mesh only scales ``uv``, and λ weighs the two terms alike in dense and coarse regions of
+  one mesh and across meshes. For λ = 1 the raw cotangent system is solved (the same solution,
+  symmetric positive definite: Cholesky); for λ = 0 the normalised χ system.
+* **Authalic angles**: the χ-weight of edge (i, j) uses the two angles at the neighbour ``x_j``
+  (see :func:`~cardiac_unfold.unfold.weights.authalic_weights`), the choice for which
+  ``Σ_j χ_ij (x_j − x_i)`` is the gradient of the angle sum at ``x_i`` and which reproduces flat
+  meshes; the tests check it.
+* **Default start**: :func:`~cardiac_unfold.unfold.boundary.default_start`: the rim vertex in the
+  direction, within the rim plane, from the rim centroid towards the area centroid of the
+  surface (where the chamber leans over its valve). ``start_xyz`` overrides it.
+* **Orientation / view**: the rim is traversed with the surface on its left and laid out
+  counter-clockwise, so 2D triangles keep the input's face orientation. If the input's faces point
+  *into* the atrium (the capped surface has negative signed volume) the map is mirrored so that
+  ``view="epi"`` is always the view from outside; ``view="endo"`` mirrors it for the view from
+  inside. The mirror keeps the start in place, as the published interface requires: it is the
+  reflection in the line through the start and the domain centre ((u, v) → (v, u) on the square,
+  (u, v) → (u, −v) on the disc). ``n_flipped`` counts triangles whose 2D orientation is opposite
+  to the one the boundary's direction imposes (folds), whatever the view.
+* **Holes** below ``fill_holes_below_mm`` (perimeter) are small *defects*: filled for the solve
+  like every hole, reported under ``defects`` rather than ``holes``, and, like every hole, left
+  open in the output, whose cells are always the real surface triangles.
+* **Scale**: ``uv`` is multiplied by ``scale`` (mm per unit of the normalised domain) chosen so
+  that the total 2D area of the real triangles (absolute values) equals their total 3D area.
+
+What λ does, measured
+---------------------
+The χ-weights are "authalic" in Desbrun's discrete sense (their row is the gradient of the angle
+sum), not an area-preserving map: on a mesh of near-equilateral triangles of one size they are the
+cotangent weights divided by a constant edge length², so λ changes little. Standard deviation of
+log(2D area / 3D area) per triangle, disc boundary: phantom hemisphere 0.395 (λ = 1), 0.396 (0.5),
+0.397 (0); LASC b003 atrium 2.49, 2.34, 2.22. Use λ < 1 for the paper's trade-off, not to get an
+equal-area map.
+
+References
+----------
+.. [1] Karim R, Ma Y, Jang M, et al. Surface flattening of the human left atrium and
+   proof-of-concept clinical applications. Computerized Medical Imaging and Graphics
+   38(4):251-266, 2014. §2.1.
+.. [2] Desbrun M, Meyer M, Alliez P. Intrinsic parameterizations of surface meshes. Computer
+   Graphics Forum 21(3):209-218, 2002.
+.. [3] Floater MS. Mean value coordinates. Computer Aided Geometric Design 20(1):19-27, 2003.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+import scipy.sparse as sp
+
+from cardiac_unfold.errors import MeshError, OptionError, TopologyError
+from cardiac_unfold.mesh import checks, geometry, topology
+from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
+from cardiac_unfold.mesh.io import CardiacUnfoldWarning
+from cardiac_unfold.unfold import solvers, weights
+from cardiac_unfold.unfold.boundary import (
+    BOUNDARIES,
+    Hole,
+    boundary_positions,
+    default_start,
+    hole_fans,
+    loop_centroid,
+    rim_parameter,
+    ring_label,
+)
+
+METHODS = ("desbrun", "mvc", "tutte")
+VIEWS = ("epi", "endo")
+#: a --start / --mv-near point farther than this from the rim is taken for a mistake (mm)
+LANDMARK_TOLERANCE_MM = 20.0
+#: a 2D triangle whose |area| is below this fraction of the mean |area| counts as degenerate
+DEGENERATE_REL_AREA = 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# result
+@dataclass(frozen=True, eq=False)
+class LAUnfold:
+    """One LA unfold: the surface, its 2D map and what happened on the way.
+
+    The single transform object of an unfold: ``V``, ``F`` (the real triangles) and ``uv`` define
+    the piecewise-linear map between the 3D surface and the plane, for locating points and
+    transferring data both ways.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The surface that was flattened, in 3D (mm), input vertex order (after the reported
+        repairs), real triangles only, with point arrays ``uv`` (n, 2) float64 mm, ``source_id``
+        (n,) int64 (index in the input mesh) and every input point array (an input ``source_id``
+        is kept as ``input_source_id``); input cell arrays kept.
+    uv : (n, 2) float64, mm
+        2D position of every vertex. Square: the domain is ``[0, scale]²`` with the start at
+        (0, 0); disc: the circle of radius ``scale`` centred at (0, 0), start at angle 0.
+    scale : float, mm
+        mm per unit of the normalised domain (unit square or unit disc).
+    rim : (k,) int64
+        The MV rim in output numbering, starting at the start vertex, in the order the 2D
+        boundary is laid out.
+    holes : tuple of Hole
+        The other boundary loops (PV ostia, LAA, defects), longest first.
+    defects : tuple of Hole
+        Holes with perimeter below ``fill_holes_below_mm`` (reported apart, still open).
+    n_flipped : int
+        Real triangles with 2D orientation against the map's (a fold).
+    n_degenerate : int
+        Real triangles with (numerically) zero 2D area.
+    solver : str
+        Back end that solved the system (see :mod:`cardiac_unfold.unfold.solvers`).
+    timings : mapping of str to float, seconds
+        ``prepare`` (checks, repairs, loops), ``assembly``, ``factorization``, ``solve``,
+        ``total``.
+    boundary, method, view : str
+    lam : float
+    orientation : str
+        Input face orientation found: ``"outward"``, ``"inward"`` (the map was mirrored for the
+        requested view) or ``"flat"`` (undecidable; face orientation kept).
+    repairs : tuple of str
+        What :func:`cardiac_unfold.mesh.checks.repair` changed before unfolding.
+    """
+
+    mesh: Mesh
+    uv: np.ndarray
+    scale: float
+    rim: np.ndarray
+    holes: tuple[Hole, ...]
+    defects: tuple[Hole, ...]
+    n_flipped: int
+    n_degenerate: int
+    solver: str
+    timings: Mapping[str, float]
+    boundary: str
+    lam: float
+    method: str
+    view: str
+    orientation: str
+    repairs: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        for name in ("uv", "rim"):
+            a = np.asarray(getattr(self, name)).copy()
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
+
+    @property
+    def V(self) -> np.ndarray:
+        """(n, 3) float64, mm: vertices of the flattened surface."""
+        return self.mesh.V
+
+    @property
+    def F(self) -> np.ndarray:
+        """(m, 3) int64: its real triangles."""
+        return self.mesh.F
+
+    @property
+    def start_vertex(self) -> int:
+        """Output index of the rim vertex at the start of the 2D boundary."""
+        return int(self.rim[0])
+
+    def flat_mesh(self) -> Mesh:
+        """The map as a flat mesh: points ``(u, v, 0)`` mm, same triangles and arrays, plus the
+        point array ``xyz`` (n, 3) float64 mm holding the 3D positions (for ParaView)."""
+        V2 = np.c_[self.uv, np.zeros(self.mesh.n_vertices)]
+        return self.mesh.replace(V=V2).with_point_data(xyz=self.mesh.V)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no per-vertex arrays); lengths mm, areas mm², times s."""
+        A3 = geometry.surface_area(self.V, self.F)
+        return {
+            "method": self.method,
+            "lambda": self.lam,
+            "boundary": self.boundary,
+            "view": self.view,
+            "orientation": self.orientation,
+            "n_vertices": self.mesh.n_vertices,
+            "n_faces": self.mesh.n_faces,
+            "area_mm2": A3,
+            "scale_mm": self.scale,
+            "domain": (
+                {"shape": "square", "side_mm": self.scale, "start_uv_mm": [0.0, 0.0]}
+                if self.boundary == "square"
+                else {
+                    "shape": "disc",
+                    "radius_mm": self.scale,
+                    "center_uv_mm": [0.0, 0.0],
+                    "start_uv_mm": [self.scale, 0.0],
+                }
+            ),
+            "rim": {
+                "n_vertices": int(self.rim.size),
+                "perimeter_mm": topology.loop_length(self.V, self.rim),
+                "start_vertex": self.start_vertex,
+                "start_xyz_mm": self.V[self.start_vertex].tolist(),
+            },
+            "n_holes": len(self.holes),
+            "holes": [h.to_dict() for h in self.holes],
+            "n_defects": len(self.defects),
+            "defects": [h.to_dict() for h in self.defects],
+            "n_flipped": self.n_flipped,
+            "n_degenerate": self.n_degenerate,
+            "solver": self.solver,
+            "timings_s": dict(self.timings),
+            "repairs": list(self.repairs),
+            "units": {"xyz": "mm", "uv": "mm", "area": "mm^2", "timings": "s"},
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# validation helpers
+def _check_lam(lam) -> float:
+    try:
+        lam = float(lam)
+    except (TypeError, ValueError) as exc:
+        raise OptionError(f"lambda {lam!r} is not a number; expected 0 <= lambda <= 1") from exc
+    if not (0.0 <= lam <= 1.0):
+        raise OptionError(
+            f"lambda {lam:g} is out of range; expected 0 <= lambda <= 1 (1 = conformal,"
+            " 0 = authalic, in between a mix)"
+        )
+    return lam
+
+
+def _check_choice(value, allowed, what: str) -> str:
+    if value not in allowed:
+        raise OptionError(f"unknown {what} {value!r}; use one of {', '.join(allowed)}")
+    return value
+
+
+def _check_point(p, what: str) -> np.ndarray | None:
+    if p is None:
+        return None
+    a = np.asarray(p, dtype=np.float64).ravel()
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise OptionError(f"{what} must be three finite coordinates (x, y, z) in mm; got {p!r}")
+    return a
+
+
+# ---------------------------------------------------------------------------------------------
+# the linear system
+def _directed_weights(V, F, lam: float, method: str) -> tuple[np.ndarray, bool]:
+    """Per-triangle directed weights of the chosen method and whether the system is SPD."""
+    if method == "tutte":
+        return weights.uniform_weights(F), True
+    if method == "mvc":
+        return weights.mean_value_weights(V, F), False
+    if lam == 1.0:
+        return weights.cotangent_weights(V, F), True
+    rows, _ = weights.halfedge_pairs(F)
+    n = V.shape[0]
+    cot = geometry.corner_cotangents(V, F)
+    wx = weights.authalic_weights(V, F, cot=cot)
+    sx = np.bincount(rows, np.abs(wx), minlength=n)
+    w = (1.0 - lam) * wx / np.where(sx > 0, sx, 1.0)[rows]
+    if lam > 0.0:
+        wa = weights.cotangent_weights(V, F, cot=cot)
+        sa = np.bincount(rows, np.abs(wa), minlength=n)
+        w += lam * wa / np.where(sa > 0, sa, 1.0)[rows]
+    return w, False
+
+
+def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
+    """Interior system ``A x = b`` of ``Σ_j w_ij (u_i − u_j) = 0`` with ``u`` fixed on ``fixed``.
+
+    Built straight from the per-triangle entries (bincount for the diagonal and the right-hand
+    side, one COO→CSR conversion that sums the two triangles of each edge), never slicing a full
+    matrix. ``upper``: keep only the upper triangle and the diagonal (symmetric ``w``; what a
+    Cholesky factorization reads). Returns ``A`` (CSR), ``b`` (n_free, 2) and the free vertices.
+    """
+    idx = np.int32 if 6 * F.shape[0] + n < 2**31 - 1 else np.int64  # int32: half the traffic
+    rows, cols = weights.halfedge_pairs(F, dtype=idx)
+    is_fixed = np.zeros(n, dtype=bool)
+    is_fixed[fixed] = True
+    free = np.flatnonzero(~is_fixed)
+    nf = free.size
+    p = np.full(n, -1, dtype=idx)
+    p[free] = np.arange(nf, dtype=idx)
+    U = np.zeros((n, 2))
+    U[fixed] = fixed_uv
+    pr = p[rows]
+    pc = p[cols]
+    live = pr >= 0
+    pr, pc, cols_l, w_l = pr[live], pc[live], cols[live], w[live]
+    diag = np.bincount(pr, w_l, minlength=nf)
+    to_fixed = pc < 0
+    b = np.stack(
+        [
+            np.bincount(pr[to_fixed], w_l[to_fixed] * U[cols_l[to_fixed], k], minlength=nf)
+            for k in (0, 1)
+        ],
+        axis=1,
+    )
+    inner = ~to_fixed
+    if upper:
+        inner &= pr < pc
+    ar = np.concatenate([pr[inner], np.arange(nf, dtype=idx)])
+    ac = np.concatenate([pc[inner], np.arange(nf, dtype=idx)])
+    av = np.concatenate([-w_l[inner], diag])
+    A = sp.csr_matrix((av, (ar, ac)), shape=(nf, nf))
+    return A, b, free
+
+
+def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str):
+    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds)."""
+    t0 = time.perf_counter()
+    n = V.shape[0]
+    w, spd = _directed_weights(V, F, lam, method)
+    A, b, free = _assemble(n, F, w, fixed, fixed_uv, upper=spd)
+    t1 = time.perf_counter()
+    uv = np.empty((n, 2))
+    uv[fixed] = fixed_uv
+    if free.size == 0:
+        return uv, solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0), t1 - t0
+    res = solvers.solve(A, b, symmetric=spd, solver=solver, storage="upper" if spd else "full")
+    uv[free] = res.X
+    return uv, res, t1 - t0
+
+
+def parameterize(
+    V,
+    F,
+    boundary_vertices,
+    boundary_uv,
+    *,
+    lam: float = 1.0,
+    method: str = "desbrun",
+    solver: str = "auto",
+) -> np.ndarray:
+    """Fixed-boundary linear parameterization of a triangle mesh.
+
+    Solves ``Σ_j w_ij (u_i − u_j) = 0`` for every vertex not in ``boundary_vertices``, with the
+    weights of ``method``; no hole filling, no scaling (see :func:`unfold_la` for the LA
+    pipeline).
+
+    Parameters
+    ----------
+    V : (n, 3) or (n, 2) float64, mm
+    F : (m, 3) int64
+        Consistently oriented triangles; every vertex must be used and every connected part must
+        contain a fixed vertex.
+    boundary_vertices : (b,) int
+        Fixed vertices (b ≥ 3, distinct).
+    boundary_uv : (b, 2) float64
+        Their 2D positions (any unit; the result has the same).
+    lam : float, 0 ≤ lam ≤ 1
+        ``method="desbrun"`` only: weight of the conformal term; 1 − lam weighs the authalic
+        term (Karim et al. 2014, eq. 7); see the module notes on how the two are normalised.
+    method : {"desbrun", "mvc", "tutte"}
+        ``"desbrun"``: cotangent/χ mix (linear precision for every lam); ``"mvc"``: Floater's
+        mean-value weights (linear precision; one-to-one for a convex boundary); ``"tutte"``:
+        uniform weights (one-to-one for a convex boundary, no linear precision).
+    solver : {"auto", "pardiso", "superlu"}
+
+    Returns
+    -------
+    uv : (n, 2) float64
+        ``uv[boundary_vertices] == boundary_uv``.
+
+    Raises
+    ------
+    MeshError, OptionError, TopologyError
+
+    References
+    ----------
+    Karim et al. 2014, §2.1; Desbrun, Meyer & Alliez 2002; Floater 2003.
+
+    Examples
+    --------
+    A flat mesh whose boundary keeps its own coordinates is reproduced (linear precision):
+
+    >>> import numpy as np
+    >>> V = np.array([[0., 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0], [0.7, 1.2, 0]])
+    >>> F = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    >>> uv = parameterize(V, F, [0, 1, 2, 3], V[:4, :2], lam=0.5)
+    >>> bool(np.allclose(uv[4], [0.7, 1.2]))
+    True
+    """
+    V = np.asarray(V, dtype=np.float64)
+    if V.ndim == 2 and V.shape[1] == 2:
+        V = np.c_[V, np.zeros(V.shape[0])]
+    V = as_vertices(V)
+    F = as_faces(F, V.shape[0])
+    lam = _check_lam(lam)
+    _check_choice(method, METHODS, "method")
+    _check_choice(solver, solvers.SOLVERS, "solver")
+    if method != "desbrun" and lam != 1.0:
+        raise OptionError(
+            f"lambda applies to method 'desbrun' only; method {method!r} has no lambda"
+        )
+    bv = np.asarray(boundary_vertices)
+    if bv.ndim != 1 or bv.size < 3 or not np.issubdtype(bv.dtype, np.integer):
+        raise MeshError(
+            f"boundary_vertices must be a 1-D integer array of at least 3 indices; got {bv.shape}"
+        )
+    if bv.min() < 0 or bv.max() >= V.shape[0]:
+        raise MeshError(
+            f"boundary_vertices must be in [0, {V.shape[0]}); got {int(bv.min())}..{int(bv.max())}"
+        )
+    if np.unique(bv).size != bv.size:
+        raise MeshError("boundary_vertices has repeated indices")
+    buv = np.asarray(boundary_uv, dtype=np.float64)
+    if buv.shape != (bv.size, 2) or not np.isfinite(buv).all():
+        raise MeshError(f"boundary_uv has shape {buv.shape}; expected ({bv.size}, 2) finite values")
+    used = np.zeros(V.shape[0], dtype=bool)
+    used[F.ravel()] = True
+    if not used.all():
+        raise MeshError(
+            f"{int((~used).sum())} vertices are not used by any triangle; drop them first"
+            " (cardiac_unfold.mesh.checks.repair)"
+        )
+    uv, _, _ = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)
+    return uv
+
+
+# ---------------------------------------------------------------------------------------------
+# the LA pipeline
+def _nearest_on(V: np.ndarray, idx: np.ndarray, p: np.ndarray) -> tuple[int, float]:
+    d = np.linalg.norm(V[idx] - p, axis=1)
+    k = int(np.argmin(d))
+    return k, float(d[k])
+
+
+def _orientation_is_consistent(F: np.ndarray, n: int) -> bool:
+    """Whether no directed edge (i → j) occurs twice: then every edge has at most two triangles
+    and they traverse it in opposite directions, i.e. the surface is edge-manifold and
+    consistently oriented. One sort of 1-D keys; lets :func:`checks.repair` skip its (much more
+    expensive) re-orientation when there is nothing to fix."""
+    he = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    key = np.sort(he[:, 0] * n + he[:, 1])
+    return not bool((key[1:] == key[:-1]).any())
+
+
+def _clean(mesh: Mesh) -> bool:
+    """True when :func:`checks.repair` would change nothing: every vertex used, no zero-area
+    triangle, one connected component, and no directed edge twice (which also rules out
+    non-manifold edges, inconsistent orientation and duplicate triangles: a duplicate pair of
+    opposite orientation makes an edge non-manifold or is a separate component, unless it touches
+    the rest at a single vertex, which the Euler-characteristic check then rejects)."""
+    F, n = mesh.F, mesh.n_vertices
+    if np.bincount(F.ravel(), minlength=n).min() == 0:
+        return False
+    if checks.degenerate_faces(mesh.V, F).any():
+        return False
+    if not _orientation_is_consistent(F, n):
+        return False
+    return int(topology.connected_face_components(F, n).max()) == 0
+
+
+def _capped_orientation(V, F, N, loops: list[np.ndarray], area: float) -> str:
+    """``"outward"``, ``"inward"`` or ``"flat"``: sign of the volume inside the surface once every
+    loop is capped by a fan (``N``: the unnormalised face normals of ``F``, reused)."""
+    o = V.mean(axis=0)
+    vol = float(np.einsum("ij,ij->i", V[F[:, 0]] - o, N).sum())
+    C, fans = hole_fans(V, loops)
+    if fans.size:
+        W = np.concatenate([V, C]) - o
+        a, b, c = W[fans[:, 0]], W[fans[:, 1]], W[fans[:, 2]]
+        vol += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum())
+    vol /= 6.0
+    if abs(vol) <= 1e-6 * area**1.5:
+        return "flat"
+    return "outward" if vol > 0 else "inward"
+
+
+def unfold_la(
+    mesh: Mesh,
+    *,
+    boundary: str = "square",
+    lam: float = 1.0,
+    method: str = "desbrun",
+    start_xyz=None,
+    mv_near_xyz=None,
+    fill_holes_below_mm: float | None = None,
+    view: str = "epi",
+    keep_largest: bool = False,
+    solver: str = "auto",
+) -> LAUnfold:
+    """Flatten an LA surface opened at the mitral valve onto a square or a disc.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        LA surface in mm, opened at the MV: one boundary loop is the MV rim (the longest by
+        perimeter unless ``mv_near_xyz`` is given), every other loop is a hole (PV ostium, LAA or a
+        defect). Duplicate and zero-area triangles are removed and the orientation made consistent
+        first (:func:`cardiac_unfold.mesh.checks.repair`, reported with a warning).
+    boundary : {"square", "disc"}
+        2D boundary the rim is mapped to, by arc length.
+    lam : float, 0 ≤ lam ≤ 1, default 1.0
+        Weight of the conformal (Dirichlet) term; 1 − lam weighs the authalic term (Karim et al.
+        eq. 7). The default 1.0 is the pure conformal map: angle preserving, the best-conditioned
+        system (symmetric positive definite) and the fastest; lower values trade angles for areas.
+        ``method="desbrun"`` only.
+    method : {"desbrun", "mvc", "tutte"}
+        ``"desbrun"``: the λ-mix of Karim et al.; ``"mvc"``: Floater's mean-value weights, never
+        folds with this convex boundary (use it when desbrun reports flipped triangles);
+        ``"tutte"``: uniform weights (one-to-one, but neither conformal nor authalic).
+    start_xyz : (3,) float, mm, optional
+        The rim vertex nearest this point is mapped to the start of the boundary: the corner
+        uv = (0, 0) of the square or angle 0 of the disc. Default: see
+        :func:`cardiac_unfold.unfold.boundary.default_start`.
+    mv_near_xyz : (3,) float, mm, optional
+        A point near the MV rim: the boundary loop with the vertex nearest to it is the rim.
+    fill_holes_below_mm : float, mm, optional
+        Holes whose perimeter is below this are small defects: filled for the solve like every
+        hole but reported in ``defects`` instead of ``holes``. They stay open in the output.
+    view : {"epi", "endo"}
+        ``"epi"``: the map as seen from outside the atrium; ``"endo"``: from inside (mirrored
+        about the line through the start and the domain centre, so the start stays in place).
+    keep_largest : bool
+        Keep only the largest connected component instead of failing on several.
+    solver : {"auto", "pardiso", "superlu"}
+        Sparse direct solver (:mod:`cardiac_unfold.unfold.solvers`).
+
+    Returns
+    -------
+    LAUnfold
+
+    Raises
+    ------
+    TopologyError
+        Closed surface (no MV opening), non-manifold edges, several components (without
+        ``keep_largest``), handles (not a disc with holes), a rim with fewer than 4 vertices.
+    OptionError
+        Out-of-range or unknown options; ``start_xyz`` or ``mv_near_xyz`` more than
+        :data:`LANDMARK_TOLERANCE_MM` from the rim.
+
+    Warns
+    -----
+    CardiacUnfoldWarning
+        Repairs made; flipped or degenerate 2D triangles (with what to do).
+
+    References
+    ----------
+    Karim et al. 2014, §2.1 (eq. 7); Desbrun, Meyer & Alliez 2002; Floater 2003.
+
+    Examples
+    --------
+    >>> from cardiac_unfold import phantoms
+    >>> hemi = phantoms.hemisphere(radius_mm=20.0, n_vertices=600, seed=0)
+    >>> res = unfold_la(hemi, boundary="disc")
+    >>> res.uv.shape == (hemi.n_vertices, 2), res.n_flipped, len(res.holes)
+    (True, 0, 0)
+    """
+    t_start = time.perf_counter()
+    if not isinstance(mesh, Mesh):
+        raise MeshError(
+            f"expected a cardiac_unfold Mesh; got {type(mesh).__name__} (use Mesh(V, F))"
+        )
+    _check_choice(boundary, BOUNDARIES, "boundary")
+    _check_choice(method, METHODS, "method")
+    _check_choice(view, VIEWS, "view")
+    _check_choice(solver, solvers.SOLVERS, "solver")
+    lam = _check_lam(lam)
+    if method != "desbrun" and lam != 1.0:
+        raise OptionError(
+            f"--lambda applies to --method desbrun only; --method {method} has no lambda"
+        )
+    start_xyz = _check_point(start_xyz, "the start point")
+    mv_near_xyz = _check_point(mv_near_xyz, "the MV point")
+    if fill_holes_below_mm is not None:
+        fill_holes_below_mm = float(fill_holes_below_mm)
+        if not (fill_holes_below_mm >= 0 and np.isfinite(fill_holes_below_mm)):
+            raise OptionError(
+                f"fill-holes-below {fill_holes_below_mm:g} mm must be a finite length >= 0"
+            )
+
+    # --- prepare: repairs, loops, topology ------------------------------------------------------
+    pdata = dict(mesh.point_data)
+    if "source_id" in pdata:  # ours will index *this* input; keep the caller's under another name
+        pdata["input_source_id"] = pdata.pop("source_id")
+    prepared = mesh.replace(point_data=pdata)
+    if _clean(prepared):  # nothing checks.repair would change: skip its (slower) passes
+        n0 = prepared.n_vertices
+        out = prepared.with_point_data(source_id=np.arange(n0, dtype=np.int64))
+        actions: tuple[str, ...] = ()
+    else:
+        orient = not _orientation_is_consistent(prepared.F, prepared.n_vertices)
+        rep = checks.repair(prepared, keep_largest=keep_largest, orient=orient)
+        out, actions = rep.mesh, rep.actions
+    if actions:
+        warnings.warn(
+            "repaired the mesh before unfolding: " + "; ".join(actions),
+            CardiacUnfoldWarning,
+            stacklevel=2,
+        )
+    V, F = out.V, out.F
+    n = out.n_vertices
+    loops = topology.boundary_loops(F, n)
+    if not loops:
+        raise TopologyError(
+            "the mesh is closed (it has no boundary loop): the LA must be opened at the mitral"
+            " valve before it can be flattened; cut it at the MV (e.g. ParaView Clip with the"
+            " valve plane)"
+            " and pass the opened surface"
+        )
+    n_boundary_edges = int(sum(lp.size for lp in loops))
+    chi = n - (3 * out.n_faces + n_boundary_edges) // 2 + out.n_faces
+    genus = (2 - len(loops) - chi) / 2
+    if genus != 0:
+        raise TopologyError(
+            f"the surface has {genus:g} handle(s) (Euler characteristic {chi} with {len(loops)}"
+            " boundary loops): it is not a disc with holes and cannot be flattened; remove the"
+            " tunnel(s) (e.g. a vein bridging another) and try again"
+        )
+    perim = np.array([topology.loop_length(V, lp) for lp in loops])
+    normals = geometry.face_normals(V, F, unit=False)  # |N| = 2 × area; reused for the volume
+    areas3 = 0.5 * np.linalg.norm(normals, axis=1)
+    tot3 = float(areas3.sum())
+    if mv_near_xyz is not None:
+        allv = np.concatenate(loops)
+        owner = np.repeat(np.arange(len(loops)), [lp.size for lp in loops])
+        k, dist = _nearest_on(V, allv, mv_near_xyz)
+        if dist > LANDMARK_TOLERANCE_MM:
+            raise OptionError(
+                f"the MV point {tuple(np.round(mv_near_xyz, 2))} is {dist:.1f} mm from the nearest"
+                f" boundary loop (> {LANDMARK_TOLERANCE_MM:g} mm); give a point near the"
+                " mitral-valve rim (in the mesh's coordinates, mm)"
+            )
+        mv = int(owner[k])
+    else:
+        mv = int(np.argmax(perim))
+    rim = loops[mv]
+    if rim.size < 4:
+        raise TopologyError(
+            f"the mitral-valve rim has only {rim.size} vertices; at least 4 are needed"
+        )
+    if start_xyz is not None:
+        s, dist = _nearest_on(V, rim, start_xyz)
+        if dist > LANDMARK_TOLERANCE_MM:
+            raise OptionError(
+                f"the start point {tuple(np.round(start_xyz, 2))} is {dist:.1f} mm from the nearest"
+                f" MV-rim vertex (> {LANDMARK_TOLERANCE_MM:g} mm); give a point on or near the"
+                " mitral-valve rim"
+                f" (rim vertex {int(rim[s])} is at {tuple(np.round(V[rim[s]], 1))})"
+            )
+    else:
+        s = default_start(V, F, rim, areas=areas3)
+    rim = np.roll(rim, -s)
+    others = [i for i in range(len(loops)) if i != mv]
+    hole_loops = [loops[i] for i in others]
+    orientation = _capped_orientation(V, F, normals, loops, tot3)
+
+    records = []
+    plab = out.point_data.get("autolabels")
+    clab = out.cell_data.get("autolabels")
+    for i in others:
+        lp = loops[i]
+        records.append(
+            Hole(
+                vertices=lp.copy(),
+                n_vertices=int(lp.size),
+                perimeter_mm=float(perim[i]),
+                centroid_mm=tuple(float(x) for x in loop_centroid(V, lp)),
+                label=ring_label(F, lp, point_labels=plab, cell_labels=clab),
+            )
+        )
+    records.sort(key=lambda h: -h.perimeter_mm)
+    if fill_holes_below_mm is None:
+        holes, defects = tuple(records), ()
+    else:
+        holes = tuple(h for h in records if h.perimeter_mm >= fill_holes_below_mm)
+        defects = tuple(h for h in records if h.perimeter_mm < fill_holes_below_mm)
+    t_prep = time.perf_counter()
+
+    # --- solve on the temporarily filled disc ---------------------------------------------------
+    centres, fans = hole_fans(V, hole_loops)
+    Vf = np.concatenate([V, centres]) if centres.size else V
+    Ff = np.concatenate([F, fans]) if fans.size else F
+    buv = boundary_positions(rim_parameter(V, rim), boundary)
+    uvf, res, t_asm = _solve_uv(Vf, Ff, rim, buv, lam=lam, method=method, solver=solver)
+    uv = uvf[:n]
+
+    # --- scale, flips, view ---------------------------------------------------------------------
+    a2 = geometry.face_areas(uv, F)
+    tot2 = float(np.abs(a2).sum())
+    scale = float(np.sqrt(tot3 / tot2)) if tot2 > 0 else 1.0
+    degenerate = np.abs(a2) <= DEGENERATE_REL_AREA * tot2 / max(F.shape[0], 1)
+    n_deg = int(degenerate.sum())
+    n_flip = int(((a2 < 0) & ~degenerate).sum())
+    uv = uv * scale
+    mirror = (orientation == "inward") != (view == "endo")
+    if mirror:
+        uv = uv[:, ::-1].copy() if boundary == "square" else uv * np.array([1.0, -1.0])
+    uv = np.ascontiguousarray(uv)
+    if n_flip:
+        hint = (
+            " use --method mvc (mean-value weights never fold with this convex boundary)"
+            if method == "desbrun"
+            else " check the mesh for overlapping or folded triangles"
+        )
+        warnings.warn(
+            f"{n_flip} of {F.shape[0]} triangles are flipped (folded) in the 2D map;{hint}",
+            CardiacUnfoldWarning,
+            stacklevel=2,
+        )
+    if n_deg:
+        warnings.warn(
+            f"{n_deg} triangles have zero area in the 2D map (e.g. three MV-rim vertices on one"
+            " side of the square); --boundary disc avoids those on the rim",
+            CardiacUnfoldWarning,
+            stacklevel=2,
+        )
+    result_mesh = out.with_point_data(uv=uv)
+    t_end = time.perf_counter()
+    timings = {
+        "prepare": t_prep - t_start,
+        "assembly": t_asm,
+        "factorization": res.factorization_s,
+        "solve": res.solve_s,
+        "total": t_end - t_start,
+    }
+    return LAUnfold(
+        mesh=result_mesh,
+        uv=uv,
+        scale=scale,
+        rim=rim,
+        holes=holes,
+        defects=defects,
+        n_flipped=n_flip,
+        n_degenerate=n_deg,
+        solver=res.solver,
+        timings=timings,
+        boundary=boundary,
+        lam=lam,
+        method=method,
+        view=view,
+        orientation=orientation,
+        repairs=actions,
+    )
+
+
+__all__ = ["LAUnfold", "Hole", "unfold_la", "parameterize", "METHODS", "VIEWS", "BOUNDARIES"]
