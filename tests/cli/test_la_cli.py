@@ -134,7 +134,9 @@ def test_closed_mesh_gives_one_error_line(tmp_path, capsys):
     closed = write_mesh(phantoms.la(closed=True, edge_mm=3.0).mesh, tmp_path / "closed.vtp")
     assert cli.main(["la", str(closed), "-o", str(tmp_path / "u.vtp")]) == 2
     msg = _one_error_line(capsys)
-    assert "closed" in msg and "mitral valve" in msg
+    # a closed LA is opened first (here by its autolabels); the phantom's valve is not opposite
+    # its veins, so the automatic MV fails and the message names the option that fixes it
+    assert "mitral valve" in msg and "--mv-plane" in msg
 
 
 def test_missing_input_gives_one_error_line(tmp_path, capsys):
@@ -167,6 +169,6 @@ def test_help_has_a_worked_example(capsys):
         cli.main(["la", "--help"])
     assert exc.value.code == 0
     out = capsys.readouterr().out
-    assert "example:" in out and "cardiac-unfold la la.vtp -o la_unfold.vtp" in out
-    for opt in ("--boundary", "--lambda", "--start", "--mv-near", "--flat", "--json", "--method"):
+    assert "examples:" in out and "cardiac-unfold la la.vtp -o la_unfold.vtp" in out
+    for opt in ("--boundary", "--lambda", "--start", "--mv-near", "--flat", "--json", "--method", "--layout", "--pv", "--mv-plane"):
         assert opt in out

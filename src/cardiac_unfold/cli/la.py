@@ -23,11 +23,15 @@ surface is mapped inside it by minimising  lambda * conformal + (1 - lambda) * a
 hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
 'source_id' and every input array; its cells are the real triangles only.
 
-example:
+examples:
   cardiac-unfold phantom la_open -o la.vtp
   cardiac-unfold la la.vtp -o la_unfold.vtp --flat la_flat.vtp --json la_unfold.json
   cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003_unfold.vtp \\
       --boundary disc --lambda 0.5 --start=216,180,68
+  # a closed LA opened on the fly (labels + LASC's MV plane), in the standard layout, with a figure
+  cardiac-unfold la ../shared/data/lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp \\
+      --labels --mv-plane ../shared/data/lasc2013_b002/data/mri/testing/b002/mitralplane.csv \\
+      --layout standard -o b002_unfold.vtp --png b002_unfold.png
 
 Defaults: --boundary square, --lambda 1.0 (conformal: angle preserving, and the fastest solve),
 --method desbrun, --view epi (as seen from outside; the map is mirrored if the faces point
@@ -127,6 +131,34 @@ def add_parser(sub):
         default=None,
         help="also write a JSON report (options, holes, flips, solver, timings)",
     )
+    p.add_argument(
+        "--layout",
+        choices=("standard",),
+        default=None,
+        help="standard: start and orientation chosen from the named ostia so every case comes"
+        " out the same way (left veins left, superior veins up; docs/la_unfold.md)",
+    )
+    p.add_argument(
+        "--png",
+        metavar="FILE",
+        default=None,
+        help="also draw the map (holes outlined and named) as a PNG",
+    )
+    p.add_argument(
+        "--color",
+        metavar="ARRAY",
+        default=None,
+        help="--png: colour the map by this point array (e.g. scar, voltage); default: none",
+    )
+    g = p.add_argument_group(
+        "closed LA or label volume",
+        "MESH may be a closed LA surface or a label volume (.nii .nii.gz .nrrd .mha .mhd): it is"
+        " opened first, as by 'cardiac-unfold prepare' (veins and LAA by --labels, --pv or --cut;"
+        " MV by --mv-plane or automatically, --mv-near giving its direction)",
+    )
+    from cardiac_unfold.cli.prepare import add_cut_options
+
+    add_cut_options(g, mv_near=False)
     add_units(p)
     return p
 
@@ -140,28 +172,63 @@ def _timing_lines(res) -> str:
     )
 
 
+def _needs_opening(args, mesh) -> bool:
+    from cardiac_unfold.cli.prepare import wants_opening
+    from cardiac_unfold.mesh.topology import boundary_edges
+
+    if wants_opening(args):
+        return True
+    return boundary_edges(mesh.F).size == 0  # closed: open it (labels or an error naming --pv)
+
+
 def run(args) -> int:
+    from cardiac_unfold.cli.prepare import load_surface, open_from_args, print_loops
+    from cardiac_unfold.prepare.volume import is_volume_path
     from cardiac_unfold.unfold.la import unfold_la
+    from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
 
     out = check_output(args.output)
     flat = check_output(args.flat) if args.flat else None
     js = check_output(args.json) if args.json else None
+    png = check_output(args.png) if args.png else None
     start = parse_xyz(args.start, what="--start") if args.start is not None else None
     mv_near = parse_xyz(args.mv_near, what="--mv-near") if args.mv_near is not None else None
-    mesh = load(args.mesh, args.units)
-    res = unfold_la(
-        mesh,
+    args.input = args.mesh
+    mesh = load_surface(args) if is_volume_path(args.mesh) else load(args.mesh, args.units)
+    opened = None
+    if _needs_opening(args, mesh):
+        opened = open_from_args(args, mesh)
+        print(f"opened {args.mesh}: {len(opened.info)} loops")
+        print_loops(opened)
+        mesh = opened.mesh
+        mv_near = None  # the opened mesh's MV rim is its outer loop by construction
+    kw = dict(
         boundary=args.boundary,
         lam=args.lam,
         method=args.method,
-        start_xyz=start,
         mv_near_xyz=mv_near,
         fill_holes_below_mm=args.fill_below,
         view=args.view,
         keep_largest=args.keep_largest,
         solver=args.solver,
     )
-    write_mesh(res.mesh, out)
+    layout = None
+    if args.layout == "standard":
+        if start is not None:
+            from cardiac_unfold.errors import OptionError
+
+            raise OptionError("--layout standard chooses the start itself; drop --start")
+        res, layout = unfold_la_standard(mesh, **kw)
+    else:
+        res = unfold_la(mesh, start_xyz=start, **kw)
+    result_mesh = res.mesh
+    if opened is not None and "input_source_id" in result_mesh.point_data:
+        # the contract: source_id indexes the file the user gave (the closed LA), not the opened one
+        pd = dict(result_mesh.point_data)
+        pd["source_id"] = pd.pop("input_source_id")
+        result_mesh = result_mesh.replace(point_data=pd)
+    names = hole_names(res)
+    write_mesh(result_mesh, out)
     if flat is not None:
         write_mesh(res.flat_mesh(), flat)
     if js is not None:
@@ -170,12 +237,43 @@ def run(args) -> int:
             "output": str(out),
             "flat": str(flat) if flat else None,
             **res.to_dict(),
+            "hole_names": names,
         }
+        if opened is not None:
+            d["prepare"] = opened.to_dict()
+        if layout is not None:
+            d["layout"] = layout.to_dict()
         write_json(js, d)
+    if png is not None:
+        from cardiac_unfold.render.maps import plot_map
+
+        values = None
+        if args.color:
+            if args.color not in result_mesh.point_data:
+                from cardiac_unfold.errors import OptionError
+
+                raise OptionError(
+                    f"--color {args.color}: no such point array; the mesh has"
+                    f" {', '.join(result_mesh.point_data) or 'none'}"
+                )
+            values = result_mesh.point_data[args.color]
+        plot_map(
+            res.uv,
+            res.F,
+            png,
+            values=values,
+            loops=[res.rim, *[h.vertices for h in res.holes]],
+            loop_names=["", *[n or "" for n in names]],
+            title=f"{Path(args.mesh).name}: LA unfold ({res.boundary}, λ={res.lam:g},"
+            f" {args.view} view{', standard layout' if layout else ''}"
+            f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
+            colorbar_label=args.color or "",
+        )
     holes = (
         ", ".join(
-            f"{h.perimeter_mm:.1f} mm" + (f" (label {h.label})" if h.label is not None else "")
-            for h in res.holes
+            f"{(n + ' ') if n else ''}{h.perimeter_mm:.1f} mm"
+            + (f" (label {h.label})" if h.label is not None and not n else "")
+            for h, n in zip(res.holes, names)
         )
         or "none"
     )
@@ -188,6 +286,11 @@ def run(args) -> int:
         f"wrote {out}: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} triangles, {size},"
         f" {len(res.holes)} holes ({holes}), {res.n_flipped} flipped"
     )
+    if layout is not None:
+        print(
+            f"  standard layout: veins in their quadrants: {'yes' if layout.quadrants_ok else 'NO'},"
+            f" residual rotation {layout.rotation_residual_deg:.1f} deg, {layout.n_unfolds} unfolds"
+        )
     if sys.stderr.isatty():
         print(_timing_lines(res), file=sys.stderr)
     return 0

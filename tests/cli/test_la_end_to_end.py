@@ -1,0 +1,153 @@
+"""`cardiac-unfold la` on a closed LA or a label volume: prepare → flatten in one command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cardiac_unfold import phantoms
+from cardiac_unfold.cli import main
+from cardiac_unfold.mesh import read_mesh, write_mesh
+from cardiac_unfold.mesh.checks import inspect_mesh
+
+B002 = "lasc2013_b002/data/mri/testing/b002"
+
+
+def _plane_arg(o):
+    return "{:.6f},{:.6f},{:.6f}:{:.6f},{:.6f},{:.6f}".format(*o.center, *o.normal)
+
+
+@pytest.fixture(scope="module")
+def closed_la(tmp_path_factory):
+    ph = phantoms.la(closed=True, edge_mm=2.0)
+    path = write_mesh(ph.mesh, tmp_path_factory.mktemp("la") / "la_closed.vtp")
+    return ph, path
+
+
+def test_closed_phantom_with_labels_standard_layout(closed_la, tmp_path, capsys):
+    ph, path = closed_la
+    out, js, png = tmp_path / "u.vtp", tmp_path / "u.json", tmp_path / "u.png"
+    rc = main(
+        [
+            "la",
+            str(path),
+            "--labels",
+            f"--mv-plane={_plane_arg(ph.mv)}",
+            "--layout",
+            "standard",
+            "-o",
+            str(out),
+            "--json",
+            str(js),
+            "--png",
+            str(png),
+        ]
+    )
+    assert rc == 0, capsys.readouterr().err
+    m = read_mesh(out)
+    for name in ("uv", "source_id", "autolabels", "ostium"):
+        assert name in m.point_data
+    # source_id indexes the closed input: the output vertices are those input vertices, except
+    # the MV-rim vertices, which the plane cut snaps onto the plane (moved less than an edge)
+    on_loop = m.point_data["ostium"] > 0
+    src = ph.mesh.V[m.point_data["source_id"]]
+    np.testing.assert_array_equal(m.V[~on_loop], src[~on_loop])
+    assert np.linalg.norm(m.V - src, axis=1).max() < 2.0
+    d = json.loads(js.read_text())
+    assert d["layout"]["quadrants_ok"] is True
+    assert sorted(n for n in d["hole_names"] if n) == ["LAA", "LIPV", "LSPV", "RIPV", "RSPV"]
+    assert len(inspect_mesh(m).loops) == 6
+    assert png.stat().st_size > 10_000
+
+
+def test_closed_phantom_with_vein_points(closed_la, tmp_path, capsys):
+    ph, path = closed_la
+    # points well inside each vein (half-way along its axis beyond the ostium)
+    pvs = []
+    for name, o in ph.ostia.items():
+        p = o.center + 7.0 * o.normal
+        pvs += ["--pv", f"{name}:{p[0]:.4f},{p[1]:.4f},{p[2]:.4f}"]
+    out = tmp_path / "u.vtp"
+    rc = main(["la", str(path), *pvs, f"--mv-plane={_plane_arg(ph.mv)}", "-o", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    assert len(inspect_mesh(read_mesh(out)).loops) == 6
+
+
+def test_closed_mesh_without_cut_information_is_a_clear_error(tmp_path, capsys):
+    ph = phantoms.la(closed=True, edge_mm=2.5)
+    bare = ph.mesh.replace(point_data={})
+    path = write_mesh(bare, tmp_path / "bare.vtp")
+    assert main(["la", str(path), "-o", str(tmp_path / "u.vtp")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "--pv NAME:X,Y,Z" in err[0]
+
+
+def test_standard_layout_on_unnamed_open_mesh_is_a_clear_error(tmp_path, capsys):
+    ph = phantoms.la(closed=False, edge_mm=2.5)
+    anon = ph.mesh.replace(point_data={"autolabels": np.full(ph.mesh.n_vertices, 36)})
+    path = write_mesh(anon, tmp_path / "open.vtp")
+    assert main(["la", str(path), "--layout", "standard", "-o", str(tmp_path / "u.vtp")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "four pulmonary veins" in err
+
+
+# both real data sets use mirrored (image-like) frames: the standard layout warns that it follows
+# the vein names; that warning is expected here
+@pytest.mark.filterwarnings("ignore::cardiac_unfold.mesh.io.CardiacUnfoldWarning")
+def test_b002_label_volume_end_to_end(shared_data, tmp_path, capsys):
+    vol = shared_data(f"{B002}/gt_noclip.mhd")
+    mv = shared_data(f"{B002}/mitralplane.csv")
+    out, js = tmp_path / "b002.vtp", tmp_path / "b002.json"
+    rc = main(
+        [
+            "la",
+            str(vol),
+            "--mv-plane",
+            str(mv),
+            "--layout",
+            "standard",
+            "-o",
+            str(out),
+            "--json",
+            str(js),
+            "--edge-mm",
+            "1.5",
+            "--method",
+            "mvc",
+        ]
+    )
+    assert rc == 0, capsys.readouterr().err
+    d = json.loads(js.read_text())
+    assert sorted(n for n in d["hole_names"] if n) == ["LAA", "LIPV", "LSPV", "RIPV", "RSPV"]
+    assert d["layout"]["quadrants_ok"] and d["n_flipped"] == 0
+    assert "autolabels" in read_mesh(out).point_data
+
+
+@pytest.mark.filterwarnings("ignore::cardiac_unfold.mesh.io.CardiacUnfoldWarning")
+def test_sum_closed_la_with_seed_points(shared_data, tmp_path, capsys):
+    mesh = shared_data("sum_tobon_gomez/data/lat/mock_lat.vtk")
+    seeds = read_seed_points(shared_data("sum_tobon_gomez/data/lat/mock_latseeds.vtp"))
+    pvs = []
+    for name, p in seeds.items():
+        pvs += ["--pv", f"{name}:{p[0]:.3f},{p[1]:.3f},{p[2]:.3f}"]
+    out, js = tmp_path / "sum.vtp", tmp_path / "sum.json"
+    rc = main(["la", str(mesh), *pvs, "--layout", "standard", "-o", str(out), "--json", str(js)])
+    assert rc == 0, capsys.readouterr().err
+    d = json.loads(js.read_text())
+    assert sorted(n for n in d["hole_names"] if n) == ["LIPV", "LSPV", "RIPV", "RSPV"]
+    assert d["layout"]["quadrants_ok"]
+    m = read_mesh(out)
+    assert "CS_LAT" in m.point_data and "ostium" in m.point_data  # input arrays carried
+
+
+def read_seed_points(path):
+    """The SUM seeds: 4 points with GTLabels in the LASC convention."""
+    import pyvista as pv
+
+    from cardiac_unfold.anatomy import LASC_NAMES
+
+    pts = pv.read(str(path))
+    lab = np.asarray(pts.point_data["GTLabels"]).astype(int)
+    return {LASC_NAMES[int(v)]: np.asarray(pts.points[i]) for i, v in enumerate(lab)}
