@@ -91,7 +91,87 @@ def stage_lv(out: Path, summary: dict) -> None:
     }
 
 
-STAGES = [stage_phantoms, stage_lv]
+def stage_la(out: Path, summary: dict) -> None:
+    """LA phantom: closed surface opened by its labels at the veins and at the known MV plane,
+    flattened onto the square and the disc in the standard layout; a synthetic PV-isolation
+    lesion field and simulated catheter tips shown on the map (tips located 3D→2D, then back);
+    the hemisphere checked against the stereographic projection."""
+    import numpy as np
+
+    from cardiac_unfold.mapping.locate import UnfoldMap
+    from cardiac_unfold.prepare.cut import Plane, open_la
+    from cardiac_unfold.render.maps import plot_map
+    from cardiac_unfold.render.views import render_surface
+    from cardiac_unfold.unfold.la import unfold_la
+    from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
+
+    d = out / "la"
+    d.mkdir(parents=True, exist_ok=True)
+    ph = phantoms.la(closed=True, edge_mm=1.0)
+    op = open_la(ph.mesh, labels=True, mv_plane=Plane(ph.mv.center, ph.mv.normal))
+    # a wide-area circumferential ablation lesion: a band 4-9 mm from each vein ostium (3D)
+    V = op.mesh.V
+    dist = np.min([np.linalg.norm(V - ph.ostia[n].center, axis=1) - ph.ostia[n].radius_mm
+                   for n in ("LSPV", "LIPV", "RSPV", "RIPV")], axis=0)
+    lesion = ((dist > 4.0) & (dist < 9.0)).astype(np.float64)
+    mesh = op.mesh.with_point_data(lesion=lesion, ostium_distance_mm=dist)
+    write_mesh(mesh, d / "la_opened.vtp")
+    render_surface(mesh, d / "la_3d_lesion.png", scalars="lesion", cmap="inferno",
+                   view_direction=(0, 1, 0), title="LA phantom, posterior view: lesion field",
+                   scalar_bar_title="lesion (1 = ablated)")
+    rows = {}
+    rng = np.random.default_rng(7)
+    tips_idx = rng.choice(mesh.n_vertices, 8, replace=False)
+    for boundary in ("square", "disc"):
+        res, lay = unfold_la_standard(mesh, boundary=boundary)
+        names = hole_names(res)
+        write_mesh(res.mesh, d / f"la_unfold_{boundary}.vtp")
+        write_mesh(res.flat_mesh(), d / f"la_flat_{boundary}.vtp")
+        # catheter tips: vertices pushed 1.5 mm along their normals (mm), located on the map
+        from cardiac_unfold.mesh.geometry import vertex_normals
+
+        tips = res.V[tips_idx] + 1.5 * vertex_normals(res.V, res.F)[tips_idx]
+        umap = UnfoldMap(res.V, res.F, res.uv)
+        uv, face, dmm = umap.to_uv(tips)
+        back, _ = umap.to_xyz(uv)
+        # 3D→2D→3D: the tip's foot point on the wall comes back (mm)
+        round_trip = float(np.abs(back - umap.surface.nearest(tips).point).max())
+        np.savetxt(d / f"catheter_tips_{boundary}.csv", np.c_[tips, uv, dmm, face],
+                   delimiter=",", header="x,y,z,u,v,distance_mm,face", comments="",
+                   fmt=["%.6f"] * 6 + ["%d"])
+        plot_map(res.uv, res.F, d / f"la_unfold_{boundary}.png",
+                 values=res.mesh.point_data["lesion"], cmap="inferno",
+                 loops=[res.rim, *[h.vertices for h in res.holes]],
+                 loop_names=["", *[n or "" for n in names]],
+                 title=f"LA phantom unfold ({boundary}, λ=1, standard layout, posterior view)",
+                 colorbar_label="lesion (1 = ablated)", points_uv=uv,
+                 points_label="catheter tips (1.5 mm off the wall)")
+        rows[boundary] = {
+            "files": [f"la/la_unfold_{boundary}.vtp", f"la/la_unfold_{boundary}.png",
+                      f"la/la_flat_{boundary}.vtp", f"la/catheter_tips_{boundary}.csv"],
+            "unfold": res.to_dict(),
+            "hole_names": names,
+            "layout": lay.to_dict(),
+            "catheter_tips": {"n": int(len(tips)), "distance_mm_max": float(dmm.max()),
+                              "round_trip_error_mm": round_trip},
+        }
+    # hemisphere → disc (λ = 1) against the stereographic projection (exact for the smooth map)
+    hemi = phantoms.hemisphere(radius_mm=20.0, n_vertices=8000)
+    hres = unfold_la(hemi, boundary="disc")
+    x, y, z = (hemi.V / 20.0).T
+    stereo = np.c_[x, y] / (1.0 + z)[:, None]
+    uvn = hres.uv / hres.scale
+    # the unfold is the stereographic map up to a rotation of the disc: align by least squares
+    a = np.vdot(stereo[:, 0] + 1j * stereo[:, 1], uvn[:, 0] + 1j * uvn[:, 1])
+    rot = np.conj(a / abs(a))
+    aligned = (uvn[:, 0] + 1j * uvn[:, 1]) * rot
+    err = float(np.abs(aligned - (stereo[:, 0] + 1j * stereo[:, 1])).max())
+    summary["la"] = {**rows, "lesion": "band 4–9 mm outside each PV ostium (3D distance)",
+                     "hemisphere_vs_stereographic_max_error": err,
+                     "files": ["la/la_opened.vtp", "la/la_3d_lesion.png"]}
+
+
+STAGES = [stage_phantoms, stage_lv, stage_la]
 
 
 def main(argv: list[str] | None = None) -> int:

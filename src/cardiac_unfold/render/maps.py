@@ -25,6 +25,8 @@ def plot_map(
     cmap: str = "viridis",
     categorical: bool = False,
     edges: bool = False,
+    points_uv: np.ndarray | None = None,
+    points_label: str = "",
     dpi: int = 150,
 ) -> Path:
     """Draw a 2D map and write it as a PNG atomically.
@@ -44,6 +46,9 @@ def plot_map(
         Boundary loops (vertex indices) to outline; names are written at the loop centroid.
     categorical : bool
         Treat ``values`` as labels (discrete colours, no colour bar gradient).
+    points_uv : (k, 2) float, mm, optional
+        Points to mark (catheter tips, landmarks), drawn as numbered crosses; ``points_label``
+        names them in the legend.
     """
     plt = require("matplotlib.pyplot", "render", "drawing a map")
     import matplotlib.tri as mtri
@@ -92,6 +97,15 @@ def plot_map(
                 weight="bold",
                 bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
             )
+    if points_uv is not None and len(points_uv):
+        P = np.asarray(points_uv, dtype=np.float64)
+        ok = np.isfinite(P).all(axis=1)
+        ax.plot(P[ok, 0], P[ok, 1], "x", color="red", ms=8, mew=2, label=points_label or None)
+        for i in np.flatnonzero(ok):
+            ax.annotate(str(i + 1), P[i], xytext=(4, 4), textcoords="offset points", color="red",
+                        fontsize=8, weight="bold")
+        if points_label:
+            ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
     ax.set_aspect("equal")
     ax.set_xlabel("u (mm)")
     ax.set_ylabel("v (mm)")
