@@ -264,7 +264,7 @@ def run(args) -> int:
             values=values,
             loops=[res.rim, *[h.vertices for h in res.holes]],
             loop_names=["", *[n or "" for n in names]],
-            title=f"{Path(args.mesh).name}: LA unfold ({res.boundary}, λ={res.lam:g},"
+            title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
             f" {args.view} view{', standard layout' if layout else ''}"
             f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
             colorbar_label=args.color or "",

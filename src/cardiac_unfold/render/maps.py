@@ -82,21 +82,23 @@ def plot_map(
             cb.set_label(colorbar_label)
         if edges:
             ax.triplot(tri, color="k", lw=0.1, alpha=0.3)
+    extent = float(np.ptp(uv, axis=0).max()) or 1.0
+    named = [i for i, lp in enumerate(loops or []) if loop_names and i < len(loop_names) and loop_names[i]]
+    centre_all = np.mean([uv[loops[i]].mean(axis=0) for i in named], axis=0) if named else None
     for i, lp in enumerate(loops or []):
         P = uv[np.r_[lp, lp[:1]]]
         ax.plot(P[:, 0], P[:, 1], color="k", lw=1.2)
-        if loop_names and i < len(loop_names) and loop_names[i]:
+        if i in named:
             c = uv[lp].mean(axis=0)
-            ax.text(
-                c[0],
-                c[1],
-                loop_names[i],
-                ha="center",
-                va="center",
-                fontsize=10,
-                weight="bold",
-                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
-            )
+            r = float(np.linalg.norm(uv[lp] - c, axis=1).max())
+            at = c
+            if r < 0.04 * extent:  # a small hole: put its name beside it, with a leader line
+                d = c - centre_all
+                d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([0.0, 1.0])
+                at = c + d * (r + 0.05 * extent)
+                ax.plot([c[0], at[0]], [c[1], at[1]], color="k", lw=0.6)
+            ax.text(at[0], at[1], loop_names[i], ha="center", va="center", fontsize=10, weight="bold",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})
     if points_uv is not None and len(points_uv):
         P = np.asarray(points_uv, dtype=np.float64)
         ok = np.isfinite(P).all(axis=1)
