@@ -625,3 +625,25 @@ def test_make_phantom_every_name():
 def test_bad_parameters(call, match):
     with pytest.raises(OptionError, match=match):
         call()
+
+
+def test_open_la_names_its_loops_like_an_opened_la():
+    from cardiac_unfold.anatomy import OSTIUM_CODES
+    from cardiac_unfold.mesh.topology import boundary_loops
+
+    ph = phantoms.la(closed=False, edge_mm=2.0)
+    code = ph.mesh.point_data["ostium"]
+    loops = boundary_loops(ph.mesh.F, ph.mesh.n_vertices)
+    assert (code[loops[0]] == OSTIUM_CODES["MV"]).all()  # the longest loop is the MV rim
+    names = {v: k for k, v in OSTIUM_CODES.items()}
+    seen = set()
+    for lp in loops[1:]:
+        (c,) = np.unique(code[lp])
+        name = names[int(c)]
+        # each hole is named after the ostium it was cut at (centroid within 3 mm, see above)
+        assert np.linalg.norm(ph.mesh.V[lp].mean(axis=0) - ph.ostia[name].center) < 3.0
+        seen.add(name)
+    assert seen == {"LSPV", "LIPV", "RSPV", "RIPV", "LAA"}
+    on_loop = np.zeros(ph.mesh.n_vertices, bool)
+    on_loop[np.concatenate(loops)] = True
+    assert (code[~on_loop] == 0).all()

@@ -44,7 +44,7 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.spatial import Delaunay, cKDTree
 
-from cardiac_unfold.anatomy import LASC_LABELS
+from cardiac_unfold.anatomy import LASC_LABELS, OSTIUM_CODES
 from cardiac_unfold.errors import OptionError
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import face_areas
@@ -797,6 +797,16 @@ def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhanto
     keep = prune_cut(F, ~drop_v[F].any(axis=1), V.shape[0])
     cut = mesh.submesh(keep)
     _check_surface(cut, n_loops=6, what="open LA phantom")
+    # name every loop as an opened LA does (point array 'ostium', anatomy.OSTIUM_CODES): the
+    # longest is the MV, each other one the vein/LAA whose ostium centre is nearest
+    code = np.zeros(cut.n_vertices, dtype=np.int32)
+    loops = boundary_loops(cut.F, cut.n_vertices)
+    code[loops[0]] = OSTIUM_CODES["MV"]
+    for lp in loops[1:]:
+        c = cut.V[lp].mean(axis=0)
+        name = min(ostia, key=lambda k: float(np.linalg.norm(ostia[k].center - c)))
+        code[lp] = OSTIUM_CODES[name]
+    cut = cut.with_point_data(ostium=code)
     return LAPhantom(mesh=cut, ostia=ostia, mv=mv, closed=False)
 
 
