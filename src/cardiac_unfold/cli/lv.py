@@ -19,14 +19,16 @@ source_id, plus every input array.
 
 Input: an LV surface and a separate RV surface (--rv), or one biventricular surface with a
 per-vertex class array (--labels): the LV (RV) is every triangle whose three vertices carry
---lv-label (--rv-label). Label volumes are not read yet (their surface extraction is another
-command's job). Both surfaces must be in one right-handed patient frame (LPS or RAS): a mirrored
+--lv-label (--rv-label), or a label volume (.nii .nii.gz .nrrd .mha .mhd): the LV blood pool
+is the voxels labelled --lv-label, the RV those labelled --rv-label, each contoured into a surface
+in patient mm (the LA preparation's surface extraction, edges ~--edge-mm). Both surfaces must be in one right-handed patient frame (LPS or RAS): a mirrored
 mesh swaps anterior and inferior.
 
 examples:
   cardiac-unfold lv heart_endo_lv.ply --rv heart_endo_rv.ply -o lv_bullseye.vtp \\
       --segments 17 --png bullseye.png --json bullseye.json
   cardiac-unfold lv heart.vtp --labels class --lv-label 3 --rv-label 4 -o lv.vtp --png be.png
+  cardiac-unfold lv heart_labels.nii.gz --lv-label 1 --rv-label 3 -o lv.vtp --png be.png
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv.vtp --png scar.png --color scar --json segments.json
 """
 
@@ -114,15 +116,37 @@ def add_parser(sub):
         metavar="FILE",
         help="landmarks, axis, scale, insertions and per-segment counts/areas/means",
     )
+    p.add_argument(
+        "--edge-mm",
+        type=float,
+        default=1.5,
+        metavar="MM",
+        help="label volumes: target edge length of the contoured surfaces (default 1.5 mm)",
+    )
     add_units(p)
     return p
 
 
 def _inputs(args):
+    from cardiac_unfold.prepare.volume import is_volume_path, read_label_volume, surface_from_labels
     from cardiac_unfold.unfold.lv import select_label
 
     if args.labels and args.rv:
         raise OptionError("--rv and --labels exclude each other: give an RV file or a class array")
+    if is_volume_path(args.mesh):
+        if args.rv or args.labels:
+            raise OptionError(
+                "a label volume holds both ventricles: give --lv-label and --rv-label, not --rv/--labels"
+            )
+        if args.lv_label == args.rv_label:
+            raise OptionError(
+                f"--lv-label and --rv-label are both {args.lv_label}; they must differ"
+            )
+        vol = read_label_volume(args.mesh)
+        lv = surface_from_labels(vol, labels=[args.lv_label], edge_mm=args.edge_mm)
+        rv = surface_from_labels(vol, labels=[args.rv_label], edge_mm=args.edge_mm)
+        print(f"contoured {args.mesh}: LV {lv.n_vertices} vertices, RV {rv.n_vertices} vertices")
+        return lv, rv
     mesh = load(args.mesh, args.units)
     if args.labels:
         if args.lv_label == args.rv_label:
