@@ -11,6 +11,7 @@ import pytest
 
 from cardiac_unfold.cli import main
 from cardiac_unfold.mesh import Mesh, write_mesh
+from helpers import one_error_line
 
 
 @pytest.fixture
@@ -37,12 +38,6 @@ def test_info_json(small_mesh, capsys):
     assert d["loops"][0]["length_mm"] == pytest.approx(40.0)
 
 
-def _one_error_line(capsys):
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert err[0].startswith("error: ")
-    return err[0]
-
 
 @pytest.mark.parametrize(
     ("content", "name", "match"),
@@ -53,11 +48,11 @@ def _one_error_line(capsys):
         (b"hello", "notamesh.txt", "unsupported mesh format"),
     ],
 )
-def test_bad_inputs_give_one_error_line(tmp_path, capsys, content, name, match):
+def test_bad_inputs_giveone_error_line(tmp_path, capsys, content, name, match):
     p = tmp_path / name
     p.write_bytes(content)
     assert main(["info", str(p)]) == 2
-    assert match in _one_error_line(capsys)
+    assert match in one_error_line(capsys)
 
 
 def test_truncated_file(tmp_path, small_mesh, capsys):
@@ -65,7 +60,7 @@ def test_truncated_file(tmp_path, small_mesh, capsys):
     p = tmp_path / "trunc.vtp"
     p.write_bytes(data[: len(data) // 2])
     assert main(["info", str(p)]) == 2
-    _one_error_line(capsys)
+    one_error_line(capsys)
 
 
 def test_bad_option_is_exit_2(capsys, small_mesh):

@@ -12,6 +12,7 @@ import pytest
 import cardiac_unfold.cli as cli
 from cardiac_unfold import phantoms
 from cardiac_unfold.mesh import geometry, read_mesh, topology, write_mesh
+from helpers import one_error_line
 
 
 @pytest.fixture(autouse=True)
@@ -103,12 +104,6 @@ def _run(argv) -> int:
         return int(exc.code)
 
 
-def _one_error_line(capsys):
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert err[0].startswith("error: ")
-    return err[0]
-
 
 @pytest.mark.parametrize(
     ("args", "match"),
@@ -122,26 +117,26 @@ def _one_error_line(capsys):
         (["--method", "mvc", "--lambda", "0.3"], "desbrun only"),
     ],
 )
-def test_bad_options_give_one_error_line(la_file, tmp_path, capsys, args, match):
+def test_bad_options_giveone_error_line(la_file, tmp_path, capsys, args, match):
     path, _ = la_file
     out = tmp_path / "u.vtp"
     assert _run(["la", str(path), "-o", str(out), *args]) == 2
-    assert match in _one_error_line(capsys)
+    assert match in one_error_line(capsys)
     assert not out.exists()
 
 
-def test_closed_mesh_gives_one_error_line(tmp_path, capsys):
+def test_closed_mesh_givesone_error_line(tmp_path, capsys):
     closed = write_mesh(phantoms.la(closed=True, edge_mm=3.0).mesh, tmp_path / "closed.vtp")
     assert cli.main(["la", str(closed), "-o", str(tmp_path / "u.vtp")]) == 2
-    msg = _one_error_line(capsys)
+    msg = one_error_line(capsys)
     # a closed LA is opened first (here by its autolabels); the phantom's valve is not opposite
     # its veins, so the automatic MV fails and the message names the option that fixes it
     assert "mitral valve" in msg and "--mv-plane" in msg
 
 
-def test_missing_input_gives_one_error_line(tmp_path, capsys):
+def test_missing_input_givesone_error_line(tmp_path, capsys):
     assert cli.main(["la", str(tmp_path / "nope.vtp"), "-o", str(tmp_path / "u.vtp")]) == 2
-    assert "no such file" in _one_error_line(capsys)
+    assert "no such file" in one_error_line(capsys)
 
 
 def test_flip_warning_is_printed(tmp_path, capsys):

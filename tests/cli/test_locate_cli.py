@@ -11,6 +11,7 @@ import pytest
 import cardiac_unfold.cli as cli
 from cardiac_unfold.mapping.locate import UnfoldMap
 from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh, write_mesh
+from helpers import one_error_line
 
 
 @pytest.fixture(autouse=True)
@@ -49,12 +50,6 @@ def read_csv(path):
         rows = list(csv.reader(fh))
     return rows[0], rows[1:]
 
-
-def _one_error_line(capsys):
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert err[0].startswith("error: ")
-    return err[0]
 
 
 def test_xyz_to_uv(unfold, tmp_path):
@@ -138,12 +133,12 @@ def test_help_has_a_worked_example(capsys):
         ("--xyz", "x,y,z,x\n1,2,3,4\n", "column 'x' appears 2 times"),
     ],
 )
-def test_bad_csv_gives_one_error_line(unfold, tmp_path, capsys, mode, content, match):
+def test_bad_csv_givesone_error_line(unfold, tmp_path, capsys, mode, content, match):
     src = tmp_path / "in.csv"
     src.write_text(content)
     out = tmp_path / "out.csv"
     assert main(["locate", unfold, mode, src, "-o", out]) == 2
-    assert match in _one_error_line(capsys)
+    assert match in one_error_line(capsys)
     assert not out.exists()  # nothing written on error
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".out")] == []
 
@@ -154,10 +149,10 @@ def test_unfold_without_map_array(tmp_path, capsys):
     src = tmp_path / "q.csv"
     src.write_text("x,y,z\n1,2,3\n")
     assert main(["locate", p, "--xyz", src, "-o", tmp_path / "o.csv"]) == 2
-    msg = _one_error_line(capsys)
+    msg = one_error_line(capsys)
     assert "no point array 'uv' or 'bullseye'" in msg and "point arrays: t" in msg
     assert main(["locate", p, "--xyz", src, "-o", tmp_path / "o.csv", "--map-array", "t"]) == 2
-    assert "expected (n, 2)" in _one_error_line(capsys)
+    assert "expected (n, 2)" in one_error_line(capsys)
 
 
 def test_option_errors(unfold, tmp_path, capsys):
@@ -167,13 +162,13 @@ def test_option_errors(unfold, tmp_path, capsys):
         main(["locate", unfold, "--uv", src, "-o", tmp_path / "o.csv", "--max-distance-mm", "3"])
         == 2
     )
-    assert "--xyz only" in _one_error_line(capsys)
+    assert "--xyz only" in one_error_line(capsys)
     assert main(["locate", unfold, "--uv", tmp_path / "missing.csv", "-o", tmp_path / "o.csv"]) == 2
-    assert "no such file" in _one_error_line(capsys)
+    assert "no such file" in one_error_line(capsys)
     assert main(["locate", unfold, "--uv", src, "-o", tmp_path / "nodir" / "o.csv"]) == 2
-    assert "does not exist" in _one_error_line(capsys)
+    assert "does not exist" in one_error_line(capsys)
     assert main(["locate", unfold, "--uv", src, "-o", src]) == 2
-    assert "is the input CSV" in _one_error_line(capsys)
+    assert "is the input CSV" in one_error_line(capsys)
     for argv, match in (
         (["--uv", src, "--xyz", src, "-o", tmp_path / "o.csv"], "not allowed with argument"),
         (["-o", tmp_path / "o.csv"], "one of the arguments --xyz --uv is required"),
@@ -181,7 +176,7 @@ def test_option_errors(unfold, tmp_path, capsys):
         with pytest.raises(SystemExit) as e:  # argparse errors exit 2 with one error line too
             main(["locate", unfold, *argv])
         assert e.value.code == 2
-        assert match in _one_error_line(capsys)
+        assert match in one_error_line(capsys)
 
 
 def test_replaced_columns_warn(unfold, tmp_path, capsys):

@@ -10,6 +10,7 @@ import pytest
 from cardiac_unfold import phantoms
 from cardiac_unfold.cli import main
 from cardiac_unfold.mesh import read_mesh, write_mesh
+from helpers import one_error_line
 
 B002 = "lasc2013_b002/data/mri/testing/b002/"
 
@@ -33,11 +34,6 @@ def closed_path(ph, tmp_path):
 def _mv(ph):
     return f"{_fmt(ph.mv.center)}:{_fmt(ph.mv.normal)}"
 
-
-def _error(capsys):
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: ")
-    return err[0]
 
 
 def test_help_has_worked_examples(capsys):
@@ -98,7 +94,7 @@ def test_errors_are_one_line_exit_2(ph, closed_path, tmp_path, capsys, extra, me
     if "--mv-plane" not in extra:
         args += ["--mv-plane", _mv(ph)]
     assert main(args + extra) == 2
-    assert message in _error(capsys)
+    assert message in one_error_line(capsys)
     assert not (tmp_path / "x.vtp").exists()
 
 
@@ -106,14 +102,14 @@ def test_open_mesh_says_use_la_directly(tmp_path, capsys):
     p = tmp_path / "open.vtp"
     write_mesh(phantoms.la(closed=False, edge_mm=3.0).mesh, p)
     assert main(["prepare", str(p), "-o", str(tmp_path / "x.vtp"), "--labels"]) == 2
-    assert "already open" in (e := _error(capsys)) and "cardiac-unfold la" in e
+    assert "already open" in (e := one_error_line(capsys)) and "cardiac-unfold la" in e
 
 
 def test_mesh_without_labels_needs_pv(ph, tmp_path, capsys):
     p = tmp_path / "plain.vtp"
     write_mesh(ph.mesh.replace(point_data={}), p)
     assert main(["prepare", str(p), "-o", str(tmp_path / "x.vtp")]) == 2
-    assert "no 'autolabels'" in (e := _error(capsys)) and "--pv NAME:X,Y,Z" in e
+    assert "no 'autolabels'" in (e := one_error_line(capsys)) and "--pv NAME:X,Y,Z" in e
 
 
 def test_volume_without_the_la_labels(tmp_path, capsys):
@@ -123,7 +119,7 @@ def test_volume_without_the_la_labels(tmp_path, capsys):
     p = tmp_path / "mask.nii.gz"
     sitk.WriteImage(sitk.GetImageFromArray(lab), str(p))
     assert main(["prepare", str(p), "-o", str(tmp_path / "x.vtp"), "--labels"]) == 2
-    assert "none of the vein/appendage labels" in _error(capsys)
+    assert "none of the vein/appendage labels" in one_error_line(capsys)
 
 
 def test_lasc_b002_volume_to_opened_la(shared_data, tmp_path, capsys):
