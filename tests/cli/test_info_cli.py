@@ -48,7 +48,7 @@ def test_info_json(small_mesh, capsys):
         (b"hello", "notamesh.txt", "unsupported mesh format"),
     ],
 )
-def test_bad_inputs_giveone_error_line(tmp_path, capsys, content, name, match):
+def test_bad_inputs_give_one_error_line(tmp_path, capsys, content, name, match):
     p = tmp_path / name
     p.write_bytes(content)
     assert main(["info", str(p)]) == 2

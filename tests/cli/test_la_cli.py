@@ -117,7 +117,7 @@ def _run(argv) -> int:
         (["--method", "mvc", "--lambda", "0.3"], "desbrun only"),
     ],
 )
-def test_bad_options_giveone_error_line(la_file, tmp_path, capsys, args, match):
+def test_bad_options_give_one_error_line(la_file, tmp_path, capsys, args, match):
     path, _ = la_file
     out = tmp_path / "u.vtp"
     assert _run(["la", str(path), "-o", str(out), *args]) == 2
@@ -125,7 +125,7 @@ def test_bad_options_giveone_error_line(la_file, tmp_path, capsys, args, match):
     assert not out.exists()
 
 
-def test_closed_mesh_givesone_error_line(tmp_path, capsys):
+def test_closed_mesh_gives_one_error_line(tmp_path, capsys):
     closed = write_mesh(phantoms.la(closed=True, edge_mm=3.0).mesh, tmp_path / "closed.vtp")
     assert cli.main(["la", str(closed), "-o", str(tmp_path / "u.vtp")]) == 2
     msg = one_error_line(capsys)
@@ -134,7 +134,7 @@ def test_closed_mesh_givesone_error_line(tmp_path, capsys):
     assert "mitral valve" in msg and "--mv-plane" in msg
 
 
-def test_missing_input_givesone_error_line(tmp_path, capsys):
+def test_missing_input_gives_one_error_line(tmp_path, capsys):
     assert cli.main(["la", str(tmp_path / "nope.vtp"), "-o", str(tmp_path / "u.vtp")]) == 2
     assert "no such file" in one_error_line(capsys)
 

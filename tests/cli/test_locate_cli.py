@@ -133,7 +133,7 @@ def test_help_has_a_worked_example(capsys):
         ("--xyz", "x,y,z,x\n1,2,3,4\n", "column 'x' appears 2 times"),
     ],
 )
-def test_bad_csv_givesone_error_line(unfold, tmp_path, capsys, mode, content, match):
+def test_bad_csv_gives_one_error_line(unfold, tmp_path, capsys, mode, content, match):
     src = tmp_path / "in.csv"
     src.write_text(content)
     out = tmp_path / "out.csv"
