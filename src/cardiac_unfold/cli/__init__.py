@@ -14,7 +14,7 @@ from cardiac_unfold import __version__
 from cardiac_unfold.errors import CardiacUnfoldError
 
 #: command modules, in the order they appear in ``--help``
-COMMANDS = ("info", "phantom", "locate", "la", "lv", "prepare")
+COMMANDS = ("info", "phantom", "locate", "la", "lv", "prepare", "metrics", "validate_shapes")
 
 EPILOG = """\
 examples:
