@@ -171,7 +171,33 @@ def stage_la(out: Path, summary: dict) -> None:
                      "files": ["la/la_opened.vtp", "la/la_3d_lesion.png"]}
 
 
-STAGES = [stage_phantoms, stage_lv, stage_la]
+def stage_metrics(out: Path, summary: dict) -> None:
+    """How faithful the maps are: the paper's regular-shape experiment (Karim et al. 2014 Fig. 8)
+    and the full metrics report (distortion, geodesic vs 2D, regions, lesion rings, textures,
+    HTML page) of the LA phantom's standard-layout unfold, both through the CLI."""
+    import json
+
+    from cardiac_unfold.cli import main as cli
+
+    shapes_dir = out / "metrics" / "shapes"
+    report_dir = out / "metrics" / "la_phantom"
+    (out / "metrics").mkdir(parents=True, exist_ok=True)
+    if cli(["validate-shapes", "-o", str(shapes_dir)]) != 0:
+        raise RuntimeError("validate-shapes failed")
+    if cli(["metrics", str(out / "la" / "la_unfold_square.vtp"), "-o", str(report_dir)]) != 0:
+        raise RuntimeError("metrics failed")
+    rep = json.loads((report_dir / "metrics.json").read_text())
+    shapes = json.loads((shapes_dir / "shapes.json").read_text())
+    summary["metrics"] = {
+        "files": ["metrics/shapes/shapes.png", "metrics/shapes/shapes.md",
+                  "metrics/la_phantom/index.html", "metrics/la_phantom/metrics.json"],
+        "regular_shapes": shapes.get("trend", shapes),
+        "la_phantom_distortion": rep.get("distortion", {}).get("summary", rep.get("distortion")),
+        "la_phantom_lesion_rings": rep.get("lesion_rings"),
+    }
+
+
+STAGES = [stage_phantoms, stage_lv, stage_la, stage_metrics]
 
 
 def main(argv: list[str] | None = None) -> int:
