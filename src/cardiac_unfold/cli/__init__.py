@@ -14,7 +14,7 @@ from cardiac_unfold import __version__
 from cardiac_unfold.errors import CardiacUnfoldError
 
 #: command modules, in the order they appear in ``--help``
-COMMANDS = ("info", "phantom", "locate", "la", "lv", "prepare", "metrics", "validate_shapes")
+COMMANDS = ("info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes")
 
 EPILOG = """\
 examples:
@@ -22,6 +22,7 @@ examples:
   cardiac-unfold info la.vtp                        # counts, area, boundary loops, arrays
   cardiac-unfold la la.vtp -o la_unfold.vtp         # flatten onto a square (uv in mm)
   cardiac-unfold locate la_unfold.vtp --xyz tips.csv -o tips_uv.csv
+  cardiac-unfold metrics la_unfold.vtp -o la_metrics/      # distortion, regions, rings: JSON/PNG/HTML
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_bullseye.vtp --png bullseye.png
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
