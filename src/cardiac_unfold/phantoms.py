@@ -47,7 +47,7 @@ from scipy.spatial import Delaunay, cKDTree
 from cardiac_unfold.anatomy import LASC_LABELS, OSTIUM_CODES
 from cardiac_unfold.errors import OptionError
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import face_areas
+from cardiac_unfold.mesh.geometry import face_areas, signed_volume
 from cardiac_unfold.mesh.topology import (
     boundary_loops,
     connected_face_components,
@@ -202,14 +202,8 @@ def _delaunay(uv: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(F[keep])
 
 
-def _signed_volume(V: np.ndarray, F: np.ndarray, ref) -> float:
-    """Signed volume (mm³) of the cone from ``ref`` over the surface; > 0 for outward normals."""
-    a, b, c = (V[F[:, k]] - np.asarray(ref, dtype=np.float64) for k in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-
-
 def _orient_outward(V: np.ndarray, F: np.ndarray, ref) -> np.ndarray:
-    return F if _signed_volume(V, F, ref) > 0 else np.ascontiguousarray(F[:, ::-1])
+    return F if signed_volume(V, F, ref) > 0 else np.ascontiguousarray(F[:, ::-1])
 
 
 # A meridian profile t in [0, 1] -> (r, z, dr/dt, dz/dt); r(0) = 0 is a pole, t = 1 the rim.

@@ -42,8 +42,9 @@ def _grid(D):
 
 
 def _signed_volume(m, c):
-    a, b, d = m.V[m.F[:, 0]] - c, m.V[m.F[:, 1]] - c, m.V[m.F[:, 2]] - c
-    return np.einsum("ij,ij->i", a, np.cross(b, d)).sum() / 6.0
+    from cardiac_unfold.mesh.geometry import signed_volume
+
+    return signed_volume(m.V, m.F, c)
 
 
 @pytest.mark.parametrize("det", [1, -1])

@@ -98,8 +98,10 @@ def _disc_mesh(n=40):
 
 
 def test_vertex_areas_sum_to_surface_area():
+    from cardiac_unfold.mesh.geometry import vertex_areas
+
     V, F = _disc_mesh()
-    assert aha.vertex_areas(V, F).sum() == pytest.approx(surface_area(V, F), rel=1e-12)
+    assert vertex_areas(V, F).sum() == pytest.approx(surface_area(V, F), rel=1e-12)
 
 
 def test_segment_statistics_on_the_disc_itself():

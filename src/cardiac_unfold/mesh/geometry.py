@@ -73,3 +73,18 @@ def edge_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 def surface_area(V: np.ndarray, F: np.ndarray) -> float:
     """Total area in mm²."""
     return float(face_areas(V, F).sum())
+
+
+def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Barycentric vertex areas ``(n,)`` in mm²: one third of each incident triangle's area."""
+    A = face_areas(V, F) / 3.0
+    n = V.shape[0]
+    return np.bincount(F[:, 0], A, n) + np.bincount(F[:, 1], A, n) + np.bincount(F[:, 2], A, n)
+
+
+def signed_volume(V: np.ndarray, F: np.ndarray, ref=None) -> float:
+    """Signed volume (mm³) of the cones from ``ref`` (default: the vertex mean) over the
+    triangles; for a closed surface it is the enclosed volume, > 0 for outward normals."""
+    o = V.mean(axis=0) if ref is None else np.asarray(ref, dtype=np.float64)
+    a, b, c = (V[F[:, k]] - o for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)

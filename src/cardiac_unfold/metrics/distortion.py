@@ -387,7 +387,7 @@ def distortion(V, F, uv) -> Distortion:
     conformal[~np.isfinite(s1)] = np.nan
     area_ratio = s1 * s2a
     scale = tot2 / float(a3.sum()) if a3.sum() > 0 else float("nan")
-    va = np.bincount(F.ravel(), np.repeat(a3 / 3.0, 3), V.shape[0])
+    va = geometry.vertex_areas(V, F)
     return Distortion(
         edge_ratio=edge_length_ratio(V, F, uv),
         area_ratio=area_ratio,

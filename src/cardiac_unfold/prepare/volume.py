@@ -40,7 +40,7 @@ import scipy.sparse as sp
 
 from cardiac_unfold.errors import InputFileError, LandmarkError, OptionError, require
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import face_normals, vertex_normals
+from cardiac_unfold.mesh.geometry import face_normals, signed_volume, vertex_normals
 from cardiac_unfold.mesh.topology import connected_face_components, unique_edges
 
 __all__ = [
@@ -372,9 +372,7 @@ def surface_from_labels(volume, *, labels=None, threshold: float | None = None,
     V, F = V[used], remap[F]
 
     # outward orientation (positive enclosed volume)
-    c = V.mean(axis=0)
-    vol6 = np.einsum("ij,ij->i", V[F[:, 0]] - c, np.cross(V[F[:, 1]] - c, V[F[:, 2]] - c)).sum()
-    if vol6 < 0:
+    if signed_volume(V, F) < 0:
         F = F[:, ::-1].copy()
 
     V = smooth_taubin(V, F, n_iter=smooth_iterations)

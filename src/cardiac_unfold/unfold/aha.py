@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from cardiac_unfold.errors import MeshError, OptionError
+from cardiac_unfold.mesh import geometry
 
 #: AHA segment names (Cerqueira et al. 2002, table 1)
 SEGMENT_NAMES: dict[int, str] = {
@@ -162,15 +163,6 @@ def segment_centres(
     return out
 
 
-def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Barycentric vertex areas ``(n,)`` in mm²: one third of each incident triangle's area."""
-    from cardiac_unfold.mesh.geometry import face_areas
-
-    A = face_areas(V, F) / 3.0
-    n = V.shape[0]
-    return np.bincount(F[:, 0], A, n) + np.bincount(F[:, 1], A, n) + np.bincount(F[:, 2], A, n)
-
-
 def segment_statistics(
     V: np.ndarray, F: np.ndarray, labels, *, values=None, segments: int = 16
 ) -> dict:
@@ -199,7 +191,7 @@ def segment_statistics(
         raise MeshError(
             f"labels have shape {labels.shape}; expected ({V.shape[0]},), one per vertex"
         )
-    w = vertex_areas(V, F)
+    w = geometry.vertex_areas(V, F)
     ids = np.arange(1, segments + 1)
     lab = np.clip(labels.astype(np.int64), 0, segments + 1)
     counts = np.bincount(lab, minlength=segments + 2)[ids]

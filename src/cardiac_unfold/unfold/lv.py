@@ -68,7 +68,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError
-from cardiac_unfold.mesh import topology
+from cardiac_unfold.mesh import geometry, topology
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.unfold import aha
 
@@ -538,8 +538,8 @@ def bullseye(
     )
     apex_cap = aha.check_apex_cap(apex_cap) if segments == 17 else float(apex_cap)
     V, F, VR = lv.V, lv.F, rv.V
-    w = aha.vertex_areas(V, F)
-    wr = aha.vertex_areas(VR, rv.F)
+    w = geometry.vertex_areas(V, F)
+    wr = geometry.vertex_areas(VR, rv.F)
     used, used_r = w > 0, wr > 0
     _check_scale(V[used], "LV")
     _check_scale(VR[used_r], "RV")
