@@ -272,7 +272,7 @@ def run(args) -> int:
     holes = (
         ", ".join(
             f"{(n + ' ') if n else ''}{h.perimeter_mm:.1f} mm"
-            + (f" (label {h.label})" if h.label is not None and not n else "")
+            + (f" (label {h.label})" if h.label is not None and not n and h.label != 36 else "")
             for h, n in zip(res.holes, names)
         )
         or "none"
