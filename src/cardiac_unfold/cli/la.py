@@ -13,6 +13,7 @@ from cardiac_unfold.cli._common import (
     parse_xyz,
     write_json,
 )
+from cardiac_unfold.anatomy import LASC_LABELS
 from cardiac_unfold.mesh import write_mesh
 
 HELP = """\
@@ -272,7 +273,7 @@ def run(args) -> int:
     holes = (
         ", ".join(
             f"{(n + ' ') if n else ''}{h.perimeter_mm:.1f} mm"
-            + (f" (label {h.label})" if h.label is not None and not n and h.label != 36 else "")
+            + (f" (label {h.label})" if h.label is not None and not n and h.label != LASC_LABELS["body"] else "")
             for h, n in zip(res.holes, names)
         )
         or "none"
