@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from cardiac_unfold.anatomy import LASC_LABELS
 from cardiac_unfold.cli._common import (
     add_units,
     check_output,
@@ -13,7 +14,6 @@ from cardiac_unfold.cli._common import (
     parse_xyz,
     write_json,
 )
-from cardiac_unfold.anatomy import LASC_LABELS
 from cardiac_unfold.mesh import write_mesh
 
 HELP = """\
