@@ -9,11 +9,20 @@ from __future__ import annotations
 import numpy as np
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (m, 3) arrays (about 2× faster than ``np.cross`` here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def face_normals(V: np.ndarray, F: np.ndarray, *, unit: bool = True) -> np.ndarray:
     """Face normals ``(m, 3)``; unnormalised ones have length twice the triangle area (mm²)."""
     e1 = V[F[:, 1]] - V[F[:, 0]]
     e2 = V[F[:, 2]] - V[F[:, 0]]
-    N = np.cross(e1, e2)
+    N = _cross(e1, e2)
     if unit:
         ln = np.linalg.norm(N, axis=1, keepdims=True)
         N = np.divide(N, ln, out=np.zeros_like(N), where=ln > 0)
@@ -44,20 +53,24 @@ def corner_cotangents(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Cotangent of each triangle's interior angle at each corner, ``(m, 3)``.
 
     Column k is the angle at vertex ``F[:, k]``, i.e. the angle *opposite* the edge
-    ``(F[:, k+1], F[:, k+2])``. Degenerate triangles give ``±inf``-free large values clipped to
-    ``±1e8`` so that a single sliver cannot poison a linear system with inf.
+    ``(F[:, k+1], F[:, k+2])``. ``cot = (a·b) / |a×b|`` with ``|a×b|`` = twice the triangle's
+    area at every corner, so one cross product per triangle serves all three. Degenerate
+    triangles give large values clipped to ``±1e8`` so that a single sliver cannot poison a
+    linear system with inf.
     """
+    P = [V[F[:, k]] for k in range(3)]
+    if V.shape[1] == 2:
+        e1, e2 = P[1] - P[0], P[2] - P[0]
+        twice_area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    else:
+        twice_area = np.linalg.norm(_cross(P[1] - P[0], P[2] - P[0]), axis=1)
     cots = np.empty(F.shape, dtype=np.float64)
     for k in range(3):
-        a = V[F[:, (k + 1) % 3]] - V[F[:, k]]
-        b = V[F[:, (k + 2) % 3]] - V[F[:, k]]
+        a = P[(k + 1) % 3] - P[k]
+        b = P[(k + 2) % 3] - P[k]
         dot = np.einsum("ij,ij->i", a, b)
-        if V.shape[1] == 2:
-            cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-        else:
-            cr = np.linalg.norm(np.cross(a, b), axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            c = dot / cr
+            c = dot / twice_area
         cots[:, k] = np.clip(np.nan_to_num(c, nan=0.0, posinf=1e8, neginf=-1e8), -1e8, 1e8)
     return cots
 
@@ -66,7 +79,8 @@ def edge_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Length of each triangle's edge opposite each corner, ``(m, 3)`` in mm."""
     L = np.empty(F.shape, dtype=np.float64)
     for k in range(3):
-        L[:, k] = np.linalg.norm(V[F[:, (k + 2) % 3]] - V[F[:, (k + 1) % 3]], axis=1)
+        d = V[F[:, (k + 2) % 3]] - V[F[:, (k + 1) % 3]]
+        L[:, k] = np.sqrt(np.einsum("ij,ij->i", d, d))
     return L
 
 
@@ -87,4 +101,4 @@ def signed_volume(V: np.ndarray, F: np.ndarray, ref=None) -> float:
     triangles; for a closed surface it is the enclosed volume, > 0 for outward normals."""
     o = V.mean(axis=0) if ref is None else np.asarray(ref, dtype=np.float64)
     a, b, c = (V[F[:, k]] - o for k in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return float(np.einsum("ij,ij->i", a, _cross(b, c)).sum() / 6.0)
