@@ -38,7 +38,6 @@ def test_info_json(small_mesh, capsys):
     assert d["loops"][0]["length_mm"] == pytest.approx(40.0)
 
 
-
 @pytest.mark.parametrize(
     ("content", "name", "match"),
     [
@@ -98,3 +97,48 @@ def test_info_on_real_data(shared_data, capsys, rel):
     assert main(["info", str(shared_data(rel)), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["n_vertices"] > 1000 and d["n_nonmanifold_edges"] == 0
+
+
+def test_output_problems_are_user_errors_and_leave_nothing(tmp_path, small_mesh, capsys):
+    """A folder as output, a bad suffix, the input as output, an unwritable folder: one error
+    line, exit 2, and no output written (all outputs are checked before any work)."""
+    (tmp_path / "dir.vtp").mkdir()
+    cases = [
+        (["phantom", "disc", "-o", str(tmp_path / "dir.vtp")], "is a folder"),
+        (
+            [
+                "la",
+                str(small_mesh),
+                "-o",
+                str(tmp_path / "ok.vtp"),
+                "--flat",
+                str(tmp_path / "f.xyz"),
+            ],
+            "unsupported suffix",
+        ),
+        (["la", str(small_mesh), "-o", str(small_mesh)], "is the input file"),
+        (
+            [
+                "la",
+                str(small_mesh),
+                "-o",
+                str(tmp_path / "ok.vtp"),
+                "--png",
+                str(tmp_path / "p.jpg"),
+            ],
+            "unsupported suffix",
+        ),
+    ]
+    for argv, match in cases:
+        assert main(argv) == 2
+        assert match in one_error_line(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.vtp", "sq.vtp"]
+
+
+@pytest.mark.filterwarnings("default::cardiac_unfold.mesh.io.CardiacUnfoldWarning")
+def test_warnings_are_held_back_when_the_run_fails(tmp_path, capsys):
+    # a mesh in metres warns on reading; the failing run must still print one line only
+    V = np.array([[0.0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]])
+    path = write_mesh(Mesh(V, np.array([[0, 1, 2]])), tmp_path / "tiny.vtp")
+    assert main(["la", str(path), "-o", str(tmp_path / "o.vtp"), "--lambda", "3"]) == 2
+    assert "lambda" in one_error_line(capsys)

@@ -168,7 +168,7 @@ def test_option_errors(unfold, tmp_path, capsys):
     assert main(["locate", unfold, "--uv", src, "-o", tmp_path / "nodir" / "o.csv"]) == 2
     assert "does not exist" in one_error_line(capsys)
     assert main(["locate", unfold, "--uv", src, "-o", src]) == 2
-    assert "is the input CSV" in one_error_line(capsys)
+    assert "is the input file" in one_error_line(capsys)
     for argv, match in (
         (["--uv", src, "--xyz", src, "-o", tmp_path / "o.csv"], "not allowed with argument"),
         (["-o", tmp_path / "o.csv"], "one of the arguments --xyz --uv is required"),

@@ -53,26 +53,35 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"warning: {message}", file=sys.stderr)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    # Warnings are held back and printed as 'warning: ...' lines once the command has succeeded,
+    # so that a failing run prints exactly one line: its 'error: ...'.
+    held: list[str] = []
     old = warnings.showwarning
-    warnings.showwarning = _show_warning
+
+    def hold(message, category, filename, lineno, file=None, line=None):
+        held.append(" ".join(str(message).split()))
+
+    warnings.showwarning = hold
     try:
-        return int(args._run(args) or 0)
+        rc = int(args._run(args) or 0)
     except CardiacUnfoldError as exc:
-        msg = " ".join(str(exc).split())
-        print(f"error: {msg}", file=sys.stderr)
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system refused (permissions, a folder, a full disk)
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
     finally:
         warnings.showwarning = old
+    for msg in held:
+        print(f"warning: {msg}", file=sys.stderr)
+    return rc

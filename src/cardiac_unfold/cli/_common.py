@@ -60,8 +60,31 @@ def _jsonable(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def check_output(path: str) -> Path:
+_KINDS = {
+    "png": (".png",),
+    "json": (".json",),
+    "csv": (".csv",),
+}
+
+
+def check_output(path: str, *, kind: str = "mesh", inputs=()) -> Path:
+    """Check an output path *before* any work is done, so a bad path never leaves other outputs
+    behind: its folder exists, it is not a folder itself, its suffix suits ``kind`` ("mesh",
+    "png", "json", "csv") and it is not one of the ``inputs`` (inputs are never overwritten)."""
+    from cardiac_unfold.mesh.io import MESH_SUFFIXES
+
     p = Path(path)
     if not p.parent.exists():
         raise InputFileError(f"output folder '{p.parent}' does not exist; create it first")
+    if p.is_dir():
+        raise InputFileError(f"output '{p}' is a folder; give a file name")
+    allowed = MESH_SUFFIXES if kind == "mesh" else _KINDS.get(kind, ())
+    if allowed and p.suffix.lower() not in allowed:
+        raise InputFileError(
+            f"output '{p}': unsupported suffix '{p.suffix or '(none)'}' for a {kind} file;"
+            f" use {', '.join(allowed)}"
+        )
+    for q in inputs:
+        if q and Path(q).exists() and p.exists() and p.resolve() == Path(q).resolve():
+            raise InputFileError(f"output '{p}' is the input file; inputs are never overwritten")
     return p

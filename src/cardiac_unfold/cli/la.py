@@ -188,10 +188,10 @@ def run(args) -> int:
     from cardiac_unfold.unfold.la import unfold_la
     from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
 
-    out = check_output(args.output)
-    flat = check_output(args.flat) if args.flat else None
-    js = check_output(args.json) if args.json else None
-    png = check_output(args.png) if args.png else None
+    out = check_output(args.output, inputs=[args.mesh])
+    flat = check_output(args.flat, inputs=[args.mesh]) if args.flat else None
+    js = check_output(args.json, kind="json") if args.json else None
+    png = check_output(args.png, kind="png") if args.png else None
     start = parse_xyz(args.start, what="--start") if args.start is not None else None
     mv_near = parse_xyz(args.mv_near, what="--mv-near") if args.mv_near is not None else None
     args.input = args.mesh
@@ -229,6 +229,13 @@ def run(args) -> int:
         pd["source_id"] = pd.pop("input_source_id")
         result_mesh = result_mesh.replace(point_data=pd)
     names = hole_names(res)
+    if args.color and args.color not in result_mesh.point_data:
+        from cardiac_unfold.errors import OptionError
+
+        raise OptionError(
+            f"--color {args.color}: no such point array; the mesh has"
+            f" {', '.join(result_mesh.point_data) or 'none'}"
+        )
     write_mesh(result_mesh, out)
     if flat is not None:
         write_mesh(res.flat_mesh(), flat)
@@ -248,16 +255,7 @@ def run(args) -> int:
     if png is not None:
         from cardiac_unfold.render.maps import plot_map
 
-        values = None
-        if args.color:
-            if args.color not in result_mesh.point_data:
-                from cardiac_unfold.errors import OptionError
-
-                raise OptionError(
-                    f"--color {args.color}: no such point array; the mesh has"
-                    f" {', '.join(result_mesh.point_data) or 'none'}"
-                )
-            values = result_mesh.point_data[args.color]
+        values = result_mesh.point_data[args.color] if args.color else None
         plot_map(
             res.uv,
             res.F,

@@ -191,7 +191,7 @@ def write_points_csv(
 def run(args) -> int:
     from cardiac_unfold.mapping.locate import UnfoldMap
 
-    out = check_output(args.output)
+    out = check_output(args.output, kind="csv", inputs=[args.unfold, args.xyz, args.uv])
     src = args.xyz if args.xyz is not None else args.uv
     if Path(src).resolve() == out.resolve():
         raise InputFileError(f"output {out} is the input CSV; choose another output name")

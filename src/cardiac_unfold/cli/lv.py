@@ -29,7 +29,7 @@ examples:
       --segments 17 --png bullseye.png --json bullseye.json
   cardiac-unfold lv heart.vtp --labels class --lv-label 3 --rv-label 4 -o lv.vtp --png be.png
   cardiac-unfold lv heart_labels.nii.gz --lv-label 1 --rv-label 3 -o lv.vtp --png be.png
-  cardiac-unfold lv lv.vtp --rv rv.vtp -o lv.vtp --png scar.png --color scar --json segments.json
+  cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_be.vtp --png scar.png --color scar --json segments.json
 """
 
 
@@ -182,9 +182,11 @@ def _color_values(mesh, name):
 def run(args) -> int:
     from cardiac_unfold.unfold.lv import bullseye
 
-    for path in (args.output, args.png, args.json):
-        if path:
-            check_output(path)
+    check_output(args.output, inputs=[args.mesh, args.rv])
+    if args.png:
+        check_output(args.png, kind="png")
+    if args.json:
+        check_output(args.json, kind="json")
     lv, rv = _inputs(args)
     values = _color_values(lv, args.color) if args.color else None
     res = bullseye(

@@ -147,9 +147,9 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    out = check_output(args.output)
+    out = check_output(args.output, inputs=[args.input])
     if args.json:
-        check_output(args.json)
+        check_output(args.json, kind="json")
     mesh = load_surface(args)
     op = open_from_args(args, mesh, fill_holes_below_mm=args.fill_holes_below)
     write_mesh(op.mesh, out)

@@ -607,7 +607,12 @@ def write_atomic(path, writer) -> Path:
     path = Path(path)
     if not path.parent.exists():
         raise InputFileError(f"{path}: output folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    if path.is_dir():
+        raise InputFileError(f"output '{path}' is a folder; give a file name")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    except OSError as exc:
+        raise InputFileError(f"cannot write to {path.parent}: {exc.strerror}") from exc
     os.close(fd)
     try:
         writer(Path(tmp))
@@ -615,6 +620,10 @@ def write_atomic(path, writer) -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file normal permissions
         os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise InputFileError(f"cannot write {path}: {exc.strerror or exc}") from exc
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

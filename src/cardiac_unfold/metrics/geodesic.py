@@ -663,7 +663,7 @@ class Landmarks:
         if far.any():
             i = int(np.flatnonzero(far)[0])
             raise LandmarkError(
-                f"landmark {i} at {tuple(np.round(self.points[i], 2))} is {d[i]:.1f} mm from the"
+                f"landmark {i} at ({', '.join(f'{x:.2f}' for x in self.points[i])}) is {d[i]:.1f} mm from the"
                 f" nearest vertex (> {max_distance_mm:g} mm): it is not on this surface; check the"
                 " file and that the landmarks are in the mesh's coordinates (mm)"
             )

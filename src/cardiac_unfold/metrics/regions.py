@@ -392,7 +392,7 @@ def find_openings(
             for a, b in zip(r, c):
                 if cost[a, b] > max_match_mm:
                     raise LandmarkError(
-                        f"ostium {keys[a]} at {tuple(np.round(Cn[a], 1))} is {cost[a, b]:.1f} mm"
+                        f"ostium {keys[a]} at ({', '.join(f'{x:.1f}' for x in Cn[a])}) is {cost[a, b]:.1f} mm"
                         f" from the nearest free hole (> {max_match_mm:g} mm); check the sidecar's"
                         " coordinates (mm, the mesh's frame)"
                     )

@@ -65,8 +65,9 @@ def read_mitral_plane(path) -> Plane:
         Missing file or not in that format.
     """
     path = Path(path)
-    if not path.exists():
-        raise InputFileError(f"{path}: no such file (expected a MV plane file: normal, point)")
+    if not path.is_file():
+        what = "is a folder" if path.is_dir() else "no such file"
+        raise InputFileError(f"{path}: {what} (expected a MV plane file: normal, point)")
     rows = [ln.strip() for ln in path.read_text(encoding="latin-1").splitlines() if ln.strip()]
     try:
         normal = _triple(rows[0], "normal")

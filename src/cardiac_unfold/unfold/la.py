@@ -638,7 +638,7 @@ def unfold_la(
         k, dist = _nearest_on(V, allv, mv_near_xyz)
         if dist > LANDMARK_TOLERANCE_MM:
             raise OptionError(
-                f"the MV point {tuple(np.round(mv_near_xyz, 2))} is {dist:.1f} mm from the nearest"
+                f"the MV point ({', '.join(f'{x:.2f}' for x in mv_near_xyz)}) is {dist:.1f} mm from the nearest"
                 f" boundary loop (> {LANDMARK_TOLERANCE_MM:g} mm); give a point near the"
                 " mitral-valve rim (in the mesh's coordinates, mm)"
             )
@@ -654,10 +654,10 @@ def unfold_la(
         s, dist = _nearest_on(V, rim, start_xyz)
         if dist > LANDMARK_TOLERANCE_MM:
             raise OptionError(
-                f"the start point {tuple(np.round(start_xyz, 2))} is {dist:.1f} mm from the nearest"
+                f"the start point ({', '.join(f'{x:.2f}' for x in start_xyz)}) is {dist:.1f} mm from the nearest"
                 f" MV-rim vertex (> {LANDMARK_TOLERANCE_MM:g} mm); give a point on or near the"
                 " mitral-valve rim"
-                f" (rim vertex {int(rim[s])} is at {tuple(np.round(V[rim[s]], 1))})"
+                f" (rim vertex {int(rim[s])} is at ({', '.join(f'{x:.1f}' for x in V[rim[s]])}))"
             )
     else:
         s = default_start(V, F, rim, areas=areas3)

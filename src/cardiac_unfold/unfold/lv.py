@@ -536,7 +536,7 @@ def bullseye(
     _check_options(
         lv, rv, segments, radius, n_sections, median_window, min_section_points, max_rv_gap_mm
     )
-    apex_cap = aha.check_apex_cap(apex_cap) if segments == 17 else float(apex_cap)
+    apex_cap = aha.check_apex_cap(apex_cap)  # validated even when 16 segments ignore it
     V, F, VR = lv.V, lv.F, rv.V
     w = geometry.vertex_areas(V, F)
     wr = geometry.vertex_areas(VR, rv.F)
