@@ -853,7 +853,7 @@ def aha_segments(
     *,
     insertion_half_angle_deg: float = 60.0,
     insertion_offset_deg: float = 0.0,
-    apex_cap_fraction: float = 0.1,
+    apex_cap_fraction: float = 1.0 / 16.0,
     n_segments: int = 17,
 ) -> np.ndarray:
     """True AHA segment from the construction's angle and axial height (no bull's-eye code).
@@ -1004,7 +1004,7 @@ def lv_rv(
     base_radius_mm: float = 25.0,
     insertion_half_angle_deg: float = 60.0,
     insertion_offset_deg: float = 0.0,
-    apex_cap_fraction: float = 0.1,
+    apex_cap_fraction: float = 1.0 / 16.0,
     seed: int = 0,
 ) -> LVRVPhantom:
     """LV endocardium (truncated prolate spheroid) and an RV sheet with insertions at known angles.
