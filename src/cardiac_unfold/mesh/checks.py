@@ -56,11 +56,11 @@ class MeshReport:
 
 
 def degenerate_faces(V: np.ndarray, F: np.ndarray, *, rel_area: float = 1e-12) -> np.ndarray:
-    """Boolean mask of zero-area triangles (repeated index, or area below ``rel_area``·mean edge²)."""
+    """Boolean mask of zero-area triangles: a repeated index, or an area below ``rel_area`` times
+    the mean triangle area (scale-free, so the test means the same in mm, cm or m)."""
     rep = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
     A = geometry.face_areas(V, F)
-    L = geometry.edge_lengths(V, F)
-    scale = float(np.mean(L) ** 2) if L.size else 1.0
+    scale = float(A.mean()) if A.size else 1.0
     return rep | (A <= rel_area * scale)
 
 

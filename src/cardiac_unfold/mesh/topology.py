@@ -154,16 +154,17 @@ def connected_face_components(F: np.ndarray, n_vertices: int) -> np.ndarray:
     """Component label per face ``(m,)``, faces connected through shared vertices; label 0 is the
     component with the most faces."""
     m = F.shape[0]
-    rows = np.repeat(np.arange(m), 3)
-    G = sp.coo_matrix((np.ones(3 * m), (rows, F.ravel())), shape=(m, n_vertices)).tocsr()
-    # bipartite face-vertex graph -> components over faces+vertices
-    B = sp.bmat([[None, G], [G.T, None]]).tocsr()
-    _, lab = connected_components(B, directed=False)
-    flab = lab[:m]
+    # vertices joined along the triangles' edges (a vertex graph half the size of the bipartite
+    # face-vertex graph); a face's component is that of its first vertex
+    rows = np.concatenate([F[:, 0], F[:, 1]])
+    cols = np.concatenate([F[:, 1], F[:, 2]])
+    G = sp.csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
+    _, lab = connected_components(G, directed=False)
+    flab = lab[F[:, 0]]
     uniq, inv, counts = np.unique(flab, return_inverse=True, return_counts=True)
     rank = np.empty_like(counts)
     rank[np.argsort(-counts, kind="stable")] = np.arange(counts.size)
-    return rank[inv.ravel()]
+    return rank[inv.ravel()] if m else np.zeros(0, dtype=np.int64)
 
 
 def orient_faces(F: np.ndarray) -> tuple[np.ndarray, int]:
