@@ -151,3 +151,12 @@ def read_seed_points(path):
     pts = pv.read(str(path))
     lab = np.asarray(pts.point_data["GTLabels"]).astype(int)
     return {LASC_NAMES[int(v)]: np.asarray(pts.points[i]) for i, v in enumerate(lab)}
+
+
+def test_closed_phantom_prints_a_working_la_command(tmp_path, capsys):
+    path = tmp_path / "la_closed.vtp"
+    assert main(["phantom", "la_closed", "-o", str(path), "--resolution", "2.5"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    argv = line.split("cardiac-unfold ", 1)[1].replace("OUT.vtp", str(tmp_path / "u.vtp")).split()
+    assert main(argv) == 0, capsys.readouterr().err
+    assert len(inspect_mesh(read_mesh(tmp_path / "u.vtp")).loops) == 6

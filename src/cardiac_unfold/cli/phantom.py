@@ -51,4 +51,10 @@ def run(args) -> int:
     mesh = make_phantom(args.name, resolution=args.resolution, seed=args.seed)
     write_mesh(mesh, out)
     print(f"wrote {out}: {mesh.n_vertices} vertices, {mesh.n_faces} triangles (mm)")
+    if args.name == "la_closed":
+        from cardiac_unfold.phantoms import la
+
+        mv = la(closed=True, edge_mm=args.resolution or 1.5, seed=args.seed).mv
+        plane = ",".join(f"{x:.3f}" for x in mv.center) + ":" + ",".join(f"{x:.4f}" for x in mv.normal)
+        print(f"  its mitral valve: cardiac-unfold la {out} --labels --mv-plane={plane} -o OUT.vtp")
     return 0
