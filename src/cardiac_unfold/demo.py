@@ -116,8 +116,8 @@ def stage_la(out: Path, summary: dict) -> None:
     lesion = ((dist > 4.0) & (dist < 9.0)).astype(np.float64)
     mesh = op.mesh.with_point_data(lesion=lesion, ostium_distance_mm=dist)
     write_mesh(mesh, d / "la_opened.vtp")
-    render_surface(mesh, d / "la_3d_lesion.png", scalars="lesion", cmap="inferno",
-                   view_direction=(0, 1, 0), title="LA phantom, posterior view: lesion field",
+    render_surface(mesh, d / "la_3d_lesion.png", scalars="lesion", cmap="YlOrRd",
+                   view_direction=(0, -1, 0), title="LA phantom, posterior view (from behind): lesion field",
                    scalar_bar_title="lesion (1 = ablated)")
     rows = {}
     rng = np.random.default_rng(7)
@@ -140,7 +140,7 @@ def stage_la(out: Path, summary: dict) -> None:
                    delimiter=",", header="x,y,z,u,v,distance_mm,face", comments="",
                    fmt=["%.6f"] * 6 + ["%d"])
         plot_map(res.uv, res.F, d / f"la_unfold_{boundary}.png",
-                 values=res.mesh.point_data["lesion"], cmap="inferno",
+                 values=res.mesh.point_data["lesion"], cmap="YlOrRd",
                  loops=[res.rim, *[h.vertices for h in res.holes]],
                  loop_names=["", *[n or "" for n in names]],
                  title=f"LA phantom unfold ({boundary}, λ=1, standard layout, posterior view)",
