@@ -45,7 +45,7 @@ from scipy.spatial import cKDTree
 
 from cardiac_unfold.errors import MeshError, OptionError
 from cardiac_unfold.mapping.transfer import interpolate
-from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
+from cardiac_unfold.mesh.core import Mesh, as_faces, as_points, as_vertices
 from cardiac_unfold.mesh.geometry import face_areas
 
 __all__ = [
@@ -156,25 +156,6 @@ class XYZMapping:
 
 # ------------------------------------------------------------------------------------------------
 # validation helpers
-def _as_points(P, dim: int, name: str) -> np.ndarray:
-    try:
-        P = np.asarray(P, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"{name} is not numeric: {exc}; expected a (k, {dim}) array") from exc
-    if P.ndim == 1 and P.shape == (dim,):
-        P = P[None, :]
-    if P.ndim != 2 or P.shape[1] != dim:
-        raise MeshError(f"{name} has shape {P.shape}; expected (k, {dim}) coordinates")
-    bad = ~np.isfinite(P).all(axis=1)
-    if bad.any():
-        idx = np.flatnonzero(bad)
-        raise MeshError(
-            f"{name} has {idx.size} rows with NaN or inf (first: {idx[:5].tolist()});"
-            " remove them first"
-        )
-    return np.ascontiguousarray(P)
-
-
 def _as_uv(uv, n: int, name: str = "uv") -> np.ndarray:
     try:
         uv = np.asarray(uv, dtype=np.float64)
@@ -383,8 +364,8 @@ def closest_point_on_triangles(P, A, B, C) -> tuple[np.ndarray, np.ndarray]:
     >>> p.round(12).tolist(), d.tolist()
     ([[0.2, 0.2, 0.0]], [1.0])
     """
-    P = _as_points(P, 3, "P")
-    A, B, C = (_as_points(X, 3, n) for X, n in ((A, "A"), (B, "B"), (C, "C")))
+    P = as_points(P, 3, name="P")
+    A, B, C = (as_points(X, 3, name=n) for X, n in ((A, "A"), (B, "B"), (C, "C")))
     N = P.shape[0]
     if not (A.shape[0] == B.shape[0] == C.shape[0] == N):
         raise MeshError(
@@ -510,7 +491,7 @@ class SurfaceLocator:
         SurfaceHit
             ``face``, ``bary``, ``point`` (mm) and ``distance_mm`` (mm).
         """
-        Q = _as_points(points, 3, "points")
+        Q = as_points(points, 3, name="points")
         dmax = _check_max_distance(max_distance_mm)
         k = Q.shape[0]
         face = np.full(k, -1, dtype=np.int64)
@@ -797,7 +778,7 @@ class PlanarLocator:
         PlanarHit
             ``face`` −1 (and NaN barycentrics) for points outside the map or in a hole.
         """
-        P = _as_points(uv_points, 2, "uv_points")
+        P = as_points(uv_points, 2, name="uv_points")
         k = P.shape[0]
         face = np.full(k, -1, dtype=np.int64)
         bary = np.full((k, 3), np.nan)

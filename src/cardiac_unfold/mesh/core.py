@@ -11,6 +11,36 @@ import numpy as np
 from cardiac_unfold.errors import MeshError
 
 
+def as_points(P, dim: int = 3, *, name: str = "points", rows: str = "k",
+              what: str = "coordinates", single: bool = True) -> np.ndarray:
+    """Validate and return points as a C-contiguous ``(rows, dim) float64`` array.
+
+    ``single=True`` accepts one point of shape ``(dim,)`` as one row. The one validation of point
+    arrays for the whole package (vertices, query points, catheter tips).
+
+    Raises
+    ------
+    MeshError
+        Non-numeric, wrong shape, or rows with NaN/inf.
+    """
+    try:
+        P = np.asarray(P, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{name} is not numeric: {exc}; expected a ({rows}, {dim}) array") from exc
+    if single and P.shape == (dim,):
+        P = P[None, :]
+    if P.ndim != 2 or P.shape[1] != dim:
+        raise MeshError(f"{name} has shape {P.shape}; expected ({rows}, {dim}) {what}")
+    bad = ~np.isfinite(P).all(axis=1)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise MeshError(
+            f"{name} has {idx.size} rows with NaN or inf coordinates (first: {idx[:5].tolist()});"
+            " remove or repair them first"
+        )
+    return np.ascontiguousarray(P)
+
+
 def as_vertices(V, *, name: str = "V") -> np.ndarray:
     """Validate and return vertices as a C-contiguous ``(n, 3) float64`` array (mm).
 
@@ -19,22 +49,10 @@ def as_vertices(V, *, name: str = "V") -> np.ndarray:
     MeshError
         Wrong shape, non-numeric, empty, or containing NaN/inf.
     """
-    try:
-        V = np.asarray(V, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"{name} is not numeric: {exc}; expected an (n, 3) array of mm") from exc
-    if V.ndim != 2 or V.shape[1] != 3:
-        raise MeshError(f"{name} has shape {V.shape}; expected (n, 3) vertex coordinates in mm")
+    V = as_points(V, 3, name=name, rows="n", what="vertex coordinates in mm", single=False)
     if V.shape[0] == 0:
         raise MeshError(f"{name} is empty: the mesh has no vertices")
-    bad = ~np.isfinite(V).all(axis=1)
-    if bad.any():
-        idx = np.flatnonzero(bad)
-        raise MeshError(
-            f"{name} has {idx.size} vertices with NaN or inf coordinates (first: {idx[:5].tolist()});"
-            " remove or repair them before unfolding"
-        )
-    return np.ascontiguousarray(V)
+    return V
 
 
 def as_faces(F, n_vertices: int, *, name: str = "F") -> np.ndarray:
