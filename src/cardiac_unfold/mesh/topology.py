@@ -133,21 +133,25 @@ def loop_length(V: np.ndarray, loop: np.ndarray) -> float:
     return float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).sum())
 
 
+def interior_halfedge_pairs(F: np.ndarray, topo: EdgeTopology | None = None) -> np.ndarray:
+    """The two half-edges (indices into :func:`directed_edges`) of every manifold interior
+    edge, ``(k, 2)``, sorted by edge; ``pairs // 3`` are the two faces."""
+    topo = topo or edge_topology(F)
+    interior = topo.face_count[topo.half_to_edge] == 2
+    hidx = np.flatnonzero(interior)
+    hidx = hidx[np.argsort(topo.half_to_edge[hidx], kind="stable")]
+    return np.stack([hidx[0::2], hidx[1::2]], axis=1)
+
+
 def face_adjacency(
     F: np.ndarray, topo: EdgeTopology | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pairs of faces sharing a manifold edge ``(k, 2)`` and whether each pair is consistently
     oriented ``(k,) bool`` (they traverse the shared edge in opposite directions)."""
-    topo = topo or edge_topology(F)
+    ph = interior_halfedge_pairs(F, topo)
     he = directed_edges(F)
-    interior = topo.face_count[topo.half_to_edge] == 2
-    hidx = np.flatnonzero(interior)
-    order = np.argsort(topo.half_to_edge[hidx], kind="stable")
-    hidx = hidx[order]
-    a, b = hidx[0::2], hidx[1::2]
-    pairs = np.stack([a // 3, b // 3], axis=1)
-    consistent = he[a, 0] == he[b, 1]
-    return pairs, consistent
+    consistent = he[ph[:, 0], 0] == he[ph[:, 1], 1]
+    return ph // 3, consistent
 
 
 def connected_face_components(F: np.ndarray, n_vertices: int) -> np.ndarray:

@@ -58,6 +58,7 @@ from cardiac_unfold.mesh.topology import (
     connected_face_components,
     directed_edges,
     edge_topology,
+    interior_halfedge_pairs,
     loop_length,
 )
 
@@ -286,11 +287,7 @@ class _Topology:
 
 def _topology(F: np.ndarray) -> _Topology:
     topo = edge_topology(F)
-    interior = topo.face_count[topo.half_to_edge] == 2
-    hidx = np.flatnonzero(interior)
-    order = np.argsort(topo.half_to_edge[hidx], kind="stable")
-    hidx = hidx[order]
-    ph = np.stack([hidx[0::2], hidx[1::2]], axis=1)
+    ph = interior_halfedge_pairs(F, topo)
     return _Topology(F, directed_edges(F), topo.half_to_edge, topo.edges, topo.face_count,
                      topo.half_to_edge[ph[:, 0]], ph // 3, ph)
 
