@@ -183,17 +183,14 @@ def plot_bullseye(
     )
     if path is None:
         return fig
-    _save(fig, path, dpi)
-    plt.close(fig)
+    _save(fig, path, dpi)  # writes atomically and closes the figure
     return fig
 
 
 def _save(fig, path, dpi):
-    from cardiac_unfold.mesh.io import write_atomic
+    from cardiac_unfold.render import save_figure
 
-    path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight"))
+    save_figure(fig, path, dpi=dpi, tight=True)
 
 
 def render_3d(

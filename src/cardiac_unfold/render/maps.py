@@ -9,7 +9,6 @@ import numpy as np
 
 from cardiac_unfold.anatomy import LASC_NAMES
 from cardiac_unfold.errors import require
-from cardiac_unfold.mesh import write_atomic
 
 
 def plot_map(
@@ -114,10 +113,6 @@ def plot_map(
     if title:
         ax.set_title(title)
 
-    def writer(tmp: Path) -> None:
-        fig.savefig(tmp, dpi=dpi, format="png")
+    from cardiac_unfold.render import save_figure
 
-    try:
-        return write_atomic(path, writer)
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=dpi)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cardiac_unfold.errors import require
-from cardiac_unfold.mesh import Mesh, write_atomic
+from cardiac_unfold.mesh import Mesh
 
 #: colours of the regions of :data:`cardiac_unfold.metrics.regions.REGIONS`
 REGION_COLORS = {
@@ -43,15 +43,9 @@ def _plt():
 
 
 def _save(fig, path, dpi: int = 150) -> Path:
-    plt = _plt()
+    from cardiac_unfold.render import save_figure
 
-    def writer(tmp: Path) -> None:
-        fig.savefig(tmp, dpi=dpi, format="png")
-
-    try:
-        return write_atomic(path, writer)
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=dpi)
 
 
 def draw_map(
