@@ -145,3 +145,51 @@ def test_boundary_edges_match_boundary_loops():
     assert m.n_vertices - topo.edges.shape[0] + m.n_faces == 1
     he = topology.directed_edges(m.F)
     np.testing.assert_array_equal(np.sort(he, axis=1), topo.edges[topo.half_to_edge])
+
+
+def _halfedge_set(bh):
+    return {tuple(e) for e in np.asarray(bh).tolist()}
+
+
+def test_oriented_boundary_matches_the_general_edge_topology():
+    from cardiac_unfold import phantoms
+
+    for m in (
+        phantoms.hemisphere(n_vertices=1500),
+        phantoms.la(edge_mm=3.0).mesh,
+        Mesh(*grid(6)),
+    ):
+        fast = topology.oriented_boundary(m.F, m.n_vertices)
+        assert fast is not None
+        assert _halfedge_set(fast) == _halfedge_set(topology.boundary_halfedges(m.F))
+    V, F = octahedron()  # closed: no boundary at all
+    assert topology.oriented_boundary(F, 6).shape == (0, 2)
+
+
+def test_oriented_boundary_refuses_what_it_cannot_prove():
+    V, F = grid(5)
+    flipped = F.copy()
+    flipped[7] = flipped[7, ::-1]  # one triangle against its neighbours
+    assert topology.oriented_boundary(flipped, 25) is None
+    assert topology.oriented_boundary(np.r_[F, F[:1]], 25) is None  # duplicate triangle
+    # a third triangle on the interior edge (0, 6): whichever way it turns, it repeats one of the
+    # two directions already there (the key test needs no face count)
+    for fin in ([0, 6, 25], [6, 0, 25]):
+        assert topology.oriented_boundary(np.r_[F, [fin]], 26) is None
+    # the general path still gives the loops of the consistent parts and reports the rest
+    with pytest.raises(TopologyError):
+        topology.boundary_loops(flipped, 25)
+
+
+def test_boundary_loops_do_not_depend_on_the_order_of_the_triangles():
+    from cardiac_unfold import phantoms
+
+    m = phantoms.la(edge_mm=3.0).mesh
+    ref = topology.boundary_loops(m.F, m.n_vertices)
+    assert len(ref) >= 5 and all(int(lp[0]) == int(lp.min()) for lp in ref)
+    perm = np.random.default_rng(3).permutation(m.n_faces)
+    rolled = np.roll(m.F[perm], 1, axis=1)  # same triangles, other first corner
+    got = topology.boundary_loops(rolled, m.n_vertices)
+    assert len(got) == len(ref)
+    for a, b in zip(ref, got):
+        np.testing.assert_array_equal(a, b)

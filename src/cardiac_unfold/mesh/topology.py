@@ -78,11 +78,51 @@ def nonmanifold_edges(F: np.ndarray, topo: EdgeTopology | None = None) -> np.nda
     return topo.edges[topo.face_count > 2]
 
 
-def boundary_loops(F: np.ndarray, n_vertices: int | None = None) -> list[np.ndarray]:
+def oriented_boundary(F: np.ndarray, n_vertices: int | None = None) -> np.ndarray | None:
+    """Boundary half-edges ``(b, 2)`` of an edge-manifold, consistently oriented surface, or
+    ``None`` when it is not one (some directed edge occurs twice: an edge with more than two
+    triangles, two neighbours traversing their edge the same way, or a duplicate triangle).
+
+    One ``np.sort`` of 1-D keys ``2 (lo·n + hi) + [i > j]``, no argsort: with every directed edge
+    unique, each undirected edge occurs once (boundary) or twice (interior, once per direction),
+    so the boundary half-edges are the keys whose edge differs from both neighbours' and the
+    direction bit gives back (i, j). On a 1M-vertex mesh about 4× faster than
+    :func:`edge_topology` + :func:`boundary_halfedges`, which the fallbacks use.
+    """
+    F = np.asarray(F)
+    if F.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    n = np.int64(int(n_vertices if n_vertices is not None else F.max() + 1))
+    i = F.ravel().astype(np.int64)
+    j = F[:, [1, 2, 0]].ravel().astype(np.int64)
+    rev = i > j
+    key = np.where(rev, j, i) * n + np.where(rev, i, j)
+    key <<= 1
+    key |= rev
+    key.sort()
+    if (key[1:] == key[:-1]).any():
+        return None
+    e = key >> 1
+    lone = np.ones(e.size, dtype=bool)
+    same = e[1:] == e[:-1]
+    lone[1:] &= ~same
+    lone[:-1] &= ~same
+    k = key[lone]
+    lo, hi = np.divmod(k >> 1, n)
+    back = (k & 1).astype(bool)
+    return np.stack([np.where(back, hi, lo), np.where(back, lo, hi)], axis=1)
+
+
+def boundary_loops(
+    F: np.ndarray, n_vertices: int | None = None, *, halfedges: np.ndarray | None = None
+) -> list[np.ndarray]:
     """Ordered boundary loops, each an int64 array of vertex indices.
 
     Each loop follows the orientation of its faces (the surface lies to the left when walking a
-    loop with the normal pointing up). Loops are sorted by vertex count, longest first.
+    loop with the normal pointing up) and starts at its smallest vertex index. Loops are sorted
+    by vertex count, longest first (ties: by that first vertex), so the result depends on the
+    surface and its vertex numbering, not on the order of the triangles. ``halfedges``: the
+    boundary half-edges when already known (:func:`oriented_boundary`).
 
     Raises
     ------
@@ -90,10 +130,12 @@ def boundary_loops(F: np.ndarray, n_vertices: int | None = None) -> list[np.ndar
         A boundary vertex has more than one outgoing boundary edge (non-manifold "bowtie" vertex) or
         the boundary edges are inconsistently oriented.
     """
-    bh = boundary_halfedges(F)
+    n = int(n_vertices if n_vertices is not None else (F.max() + 1 if F.size else 0))
+    bh = oriented_boundary(F, n) if halfedges is None else np.asarray(halfedges)
+    if bh is None:  # non-manifold or inconsistently oriented: the general path says which
+        bh = boundary_halfedges(F)
     if bh.size == 0:
         return []
-    n = int(n_vertices if n_vertices is not None else F.max() + 1)
     out_count = np.bincount(bh[:, 0], minlength=n)
     if out_count.max() > 1:
         bad = np.flatnonzero(out_count > 1)
@@ -122,8 +164,9 @@ def boundary_loops(F: np.ndarray, n_vertices: int | None = None) -> list[np.ndar
             loop.append(v)
             visited[v] = True
             v = nxt[v]
-        loops.append(np.asarray(loop, dtype=np.int64))
-    loops.sort(key=lambda lp: -lp.size)
+        lp = np.asarray(loop, dtype=np.int64)
+        loops.append(np.roll(lp, -int(np.argmin(lp))))
+    loops.sort(key=lambda lp: (-lp.size, int(lp[0])))
     return loops
 
 

@@ -445,30 +445,24 @@ def _nearest_on(V: np.ndarray, idx: np.ndarray, p: np.ndarray) -> tuple[int, flo
     return k, float(d[k])
 
 
-def _orientation_is_consistent(F: np.ndarray, n: int) -> bool:
-    """Whether no directed edge (i → j) occurs twice: then every edge has at most two triangles
-    and they traverse it in opposite directions, i.e. the surface is edge-manifold and
-    consistently oriented. One sort of 1-D keys; lets :func:`checks.repair` skip its (much more
-    expensive) re-orientation when there is nothing to fix."""
-    he = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
-    key = np.sort(he[:, 0] * n + he[:, 1])
-    return not bool((key[1:] == key[:-1]).any())
+def _clean(mesh: Mesh, twice_area: np.ndarray) -> np.ndarray | None:
+    """The boundary half-edges when :func:`checks.repair` would change nothing, else ``None``.
 
-
-def _clean(mesh: Mesh) -> bool:
-    """True when :func:`checks.repair` would change nothing: every vertex used, no zero-area
-    triangle, one connected component, and no directed edge twice (which also rules out
-    non-manifold edges, inconsistent orientation and duplicate triangles: a duplicate pair of
-    opposite orientation makes an edge non-manifold or is a separate component, unless it touches
-    the rest at a single vertex, which the Euler-characteristic check then rejects)."""
+    Clean: every vertex used, no zero-area triangle (``twice_area``: the norms of the
+    unnormalised face normals, reused), no directed edge twice (which rules out non-manifold
+    edges, inconsistent orientation and duplicate triangles: a duplicate pair of opposite
+    orientation makes an edge non-manifold or is a separate component, unless it touches the rest
+    at a single vertex, which the Euler-characteristic check then rejects) and one connected
+    component."""
     F, n = mesh.F, mesh.n_vertices
     if np.bincount(F.ravel(), minlength=n).min() == 0:
-        return False
-    if checks.degenerate_faces(mesh.V, F).any():
-        return False
-    if not _orientation_is_consistent(F, n):
-        return False
-    return int(topology.connected_face_components(F, n).max()) == 0
+        return None
+    if checks.degenerate_faces(mesh.V, F, areas=twice_area).any():
+        return None
+    bh = topology.oriented_boundary(F, n)
+    if bh is None:
+        return None
+    return bh if int(topology.connected_face_components(F, n).max()) == 0 else None
 
 
 def _capped_orientation(V, F, N, loops: list[np.ndarray], area: float) -> str:
@@ -595,14 +589,19 @@ def unfold_la(
     if "source_id" in pdata:  # ours will index *this* input; keep the caller's under another name
         pdata["input_source_id"] = pdata.pop("source_id")
     prepared = mesh.replace(point_data=pdata)
-    if _clean(prepared):  # nothing checks.repair would change: skip its (slower) passes
+    normals = geometry.face_normals(prepared.V, prepared.F, unit=False)  # |N| = 2 × area
+    twice_area = np.linalg.norm(normals, axis=1)
+    bh = _clean(prepared, twice_area)
+    if bh is not None:  # nothing checks.repair would change: skip its (slower) passes
         n0 = prepared.n_vertices
         out = prepared.with_point_data(source_id=np.arange(n0, dtype=np.int64))
         actions: tuple[str, ...] = ()
     else:
-        orient = not _orientation_is_consistent(prepared.F, prepared.n_vertices)
+        orient = topology.oriented_boundary(prepared.F, prepared.n_vertices) is None
         rep = checks.repair(prepared, keep_largest=keep_largest, orient=orient)
         out, actions = rep.mesh, rep.actions
+        normals = geometry.face_normals(out.V, out.F, unit=False)
+        twice_area = np.linalg.norm(normals, axis=1)
     if actions:
         warnings.warn(
             "repaired the mesh before unfolding: " + "; ".join(actions),
@@ -611,7 +610,7 @@ def unfold_la(
         )
     V, F = out.V, out.F
     n = out.n_vertices
-    loops = topology.boundary_loops(F, n)
+    loops = topology.boundary_loops(F, n, halfedges=bh)
     if not loops:
         raise TopologyError(
             "the mesh is closed (it has no boundary loop): the LA must be opened at the mitral"
@@ -629,8 +628,7 @@ def unfold_la(
             " tunnel(s) (e.g. a vein bridging another) and try again"
         )
     perim = np.array([topology.loop_length(V, lp) for lp in loops])
-    normals = geometry.face_normals(V, F, unit=False)  # |N| = 2 × area; reused for the volume
-    areas3 = 0.5 * np.linalg.norm(normals, axis=1)
+    areas3 = 0.5 * twice_area
     tot3 = float(areas3.sum())
     if mv_near_xyz is not None:
         allv = np.concatenate(loops)
