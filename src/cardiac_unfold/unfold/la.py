@@ -287,41 +287,55 @@ def _directed_weights(V, F, lam: float, method: str) -> tuple[np.ndarray, bool]:
 def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     """Interior system ``A x = b`` of ``Σ_j w_ij (u_i − u_j) = 0`` with ``u`` fixed on ``fixed``.
 
-    Built straight from the per-triangle entries (bincount for the diagonal and the right-hand
-    side, one COO→CSR conversion that sums the two triangles of each edge), never slicing a full
-    matrix. ``upper``: keep only the upper triangle and the diagonal (symmetric ``w``; what a
-    Cholesky factorization reads). Returns ``A`` (CSR), ``b`` (n_free, 2) and the free vertices.
+    Built straight from the per-triangle entries, never slicing a full matrix: the vertices are
+    renumbered free first (0 … n_free − 1, in their order) and fixed last, so that one gather of
+    the triangles gives every entry's row and column, the diagonal is a ``bincount`` whose tail
+    (the fixed rows) is dropped, and one COO→CSR conversion sums the two triangles of each edge.
+    ``upper``: ``w`` is symmetric (``w_ij = w_ji`` within each triangle); only the three entries
+    (i < j) of each triangle are used and only the upper triangle with the diagonal is stored
+    (what a Cholesky factorization reads; half the assembly). Returns ``A`` (CSR), ``b``
+    (n_free, 2) and the free vertices.
     """
     idx = np.int32 if 6 * F.shape[0] + n < 2**31 - 1 else np.int64  # int32: half the traffic
-    rows, cols = weights.halfedge_pairs(F, dtype=idx)
+    m = F.shape[0]
     is_fixed = np.zeros(n, dtype=bool)
     is_fixed[fixed] = True
     free = np.flatnonzero(~is_fixed)
     nf = free.size
-    p = np.full(n, -1, dtype=idx)
+    p = np.empty(n, dtype=idx)
     p[free] = np.arange(nf, dtype=idx)
-    U = np.zeros((n, 2))
-    U[fixed] = fixed_uv
-    pr = p[rows]
-    pc = p[cols]
-    live = pr >= 0
-    pr, pc, cols_l, w_l = pr[live], pc[live], cols[live], w[live]
-    diag = np.bincount(pr, w_l, minlength=nf)
-    to_fixed = pc < 0
-    b = np.stack(
-        [
-            np.bincount(pr[to_fixed], w_l[to_fixed] * U[cols_l[to_fixed], k], minlength=nf)
-            for k in (0, 1)
-        ],
-        axis=1,
-    )
-    inner = ~to_fixed
+    p[fixed] = np.arange(nf, n, dtype=idx)  # fixed vertex k of `fixed` -> nf + k
+    U = np.asarray(fixed_uv, dtype=np.float64)
+    PF = np.take(p, F)
+    k = 3 if upper else 6  # the symmetric blocks 3..5 repeat 0..2
+    r = PF[:, weights._ROW[:k]].T.ravel()
+    c = PF[:, weights._COL[:k]].T.ravel()
+    wk = w[: k * m]
+    diag = np.bincount(r, wk, minlength=n)[:nf]
     if upper:
-        inner &= pr < pc
-    ar = np.concatenate([pr[inner], np.arange(nf, dtype=idx)])
-    ac = np.concatenate([pc[inner], np.arange(nf, dtype=idx)])
-    av = np.concatenate([-w_l[inner], diag])
-    A = sp.csr_matrix((av, (ar, ac)), shape=(nf, nf))
+        diag += np.bincount(c, wk, minlength=n)[:nf]
+    r_free, c_free = r < nf, c < nf
+    b = np.zeros((nf, 2))
+    cross = r_free & ~c_free  # free row, fixed column: moves to the right-hand side
+    if upper:
+        cross_t = c_free & ~r_free  # the same entry seen from the column's row
+        rr = np.concatenate([r[cross], c[cross_t]])
+        cc = np.concatenate([c[cross], r[cross_t]]) - nf
+        ww = np.concatenate([wk[cross], wk[cross_t]])
+    else:
+        rr, cc, ww = r[cross], c[cross] - nf, wk[cross]
+    for d in (0, 1):
+        b[:, d] = np.bincount(rr, ww * U[cc, d], minlength=nf)
+    inner = r_free & c_free
+    if upper:
+        ar, ac = np.minimum(r, c)[inner], np.maximum(r, c)[inner]
+    else:
+        ar, ac = r[inner], c[inner]
+    diag_i = np.arange(nf, dtype=idx)
+    A = sp.csr_matrix(
+        (np.concatenate([-wk[inner], diag]), (np.concatenate([ar, diag_i]), np.concatenate([ac, diag_i]))),
+        shape=(nf, nf),
+    )
     return A, b, free
 
 
