@@ -19,6 +19,18 @@ from cardiac_unfold.mapping.locate import (
 from cardiac_unfold.mapping.transfer import interpolate
 from cardiac_unfold.mesh import Mesh, read_mesh
 
+HAVE_BVH = L.bvh_available()
+
+
+@pytest.fixture(params=["bvh", "kdtree"], autouse=True)
+def backend(request, monkeypatch):
+    """Every test here runs on both 3D search back ends (``auto`` resolves to the one under test)."""
+    if request.param == "bvh" and not HAVE_BVH:
+        pytest.skip("numba is not installed (extra 'fast'): no compiled BVH back end")
+    monkeypatch.setattr(L, "bvh_available", lambda: request.param == "bvh")
+    return request.param
+
+
 # ------------------------------------------------------------------------------------------------
 # meshes and an independent brute-force reference
 
@@ -422,3 +434,26 @@ def test_unfold_from_mesh_arrays():
         UnfoldMap(V, F, [[0, 0], [1, np.nan], [0, 1]])
     with pytest.raises(MeshError, match="has 2 rows"):
         UnfoldMap(V, F, [[0, 0], [1, 0]])
+
+
+def test_backend_is_the_one_under_test_and_bad_backend(backend):
+    V, F = nonuniform_hemisphere()
+    assert SurfaceLocator(V, F).backend == backend
+    with pytest.raises(OptionError, match="unknown locator backend 'octree'"):
+        SurfaceLocator(V, F, backend="octree")
+
+
+def test_backends_agree_on_a_large_batch_far_and_near(backend):
+    # > 4096 queries (the spatially sorted paths), from on the surface to 3 radii away: both back
+    # ends evaluate the same float64 kernel on the same closest triangle, so distances agree to
+    # rounding; faces may differ only where two triangles are equally close (edges, vertices)
+    V, F = nonuniform_hemisphere()
+    rng = np.random.default_rng(8)
+    Q = np.r_[queries_around(V, F, rng, 3000, 2000, 2000, 2000), rng.normal(scale=30.0, size=(2000, 3))]
+    other = "kdtree" if backend == "bvh" else "bvh"
+    if other == "bvh" and not HAVE_BVH:
+        pytest.skip("numba is not installed")
+    a = SurfaceLocator(V, F, backend=backend).nearest(Q)
+    b = SurfaceLocator(V, F, backend=other).nearest(Q)
+    np.testing.assert_allclose(a.distance_mm, b.distance_mm, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(a.point, b.point, rtol=0, atol=1e-9)

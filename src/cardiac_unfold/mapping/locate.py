@@ -10,6 +10,15 @@
 
 How the 3D search is exact
 --------------------------
+Two back ends give the same answers (the tests run both against brute force):
+
+* ``"bvh"`` (default when numba is installed, extra ``fast``): a bounding-volume hierarchy
+  traversed by compiled code, nearer child first, skipping every box at least as far as the best
+  triangle so far (:mod:`cardiac_unfold.mapping._bvh`): exact because every point of a triangle
+  lies inside the box of each node above it. About 4× the throughput of the KD-tree search
+  (``benchmarks/README.md``).
+* ``"kdtree"`` (always available, SciPy only), as follows.
+
 Every triangle is covered by *cover points* — its centroid, or for a triangle larger than the
 others the centroids of a regular ``s × s`` subdivision — so that every point of triangle ``f``
 lies within ``eps`` (one radius for the whole mesh) of a cover point of ``f``. A scipy ``cKDTree``
@@ -35,6 +44,7 @@ triangle to point".
 
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -43,7 +53,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cardiac_unfold.errors import MeshError, OptionError
+from cardiac_unfold.errors import MeshError, OptionError, require
 from cardiac_unfold.mapping.transfer import interpolate
 from cardiac_unfold.mesh.core import Mesh, as_faces, as_points, as_vertices
 from cardiac_unfold.mesh.geometry import face_areas
@@ -69,6 +79,18 @@ _QUERIES_PER_TREE_CALL = 1 << 17
 _K0 = 8
 #: threads for the exact evaluation (numpy releases the GIL); the KD-tree uses workers=-1
 _THREADS = min(4, os.cpu_count() or 1)
+#: 3D search back ends: a compiled BVH (numba, extra ``fast``) or cover points + KD-tree (SciPy)
+BACKENDS = ("auto", "bvh", "kdtree")
+
+
+@functools.lru_cache(maxsize=1)
+def bvh_available() -> bool:
+    """Whether the compiled BVH back end can be used (numba importable; checked once)."""
+    try:
+        import cardiac_unfold.mapping._bvh  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 # ------------------------------------------------------------------------------------------------
@@ -434,14 +456,17 @@ def _cover_points(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 class SurfaceLocator:
     """Exact closest points on a triangle surface, for many queries (catheter tips, CARTO points).
 
-    Build once (a KD-tree over cover points, a few hundred ms for 200k triangles), then call
-    :meth:`nearest` as often as needed. The answer is the exact closest point on the surface, not
-    the nearest vertex; see the module docstring for why the KD-tree search cannot miss a triangle.
+    Build once (a bounding-volume hierarchy, or a KD-tree over cover points: a few hundred ms for
+    200k triangles), then call :meth:`nearest` as often as needed. The answer is the exact closest
+    point on the surface, not the nearest vertex; see the module docstring for why neither search
+    can miss a triangle.
 
     Parameters
     ----------
     V : (n, 3) float64, mm
     F : (m, 3) int64
+    backend : {"auto", "bvh", "kdtree"}
+        ``"auto"``: the compiled BVH when numba is installed (extra ``fast``), else the KD-tree.
 
     Examples
     --------
@@ -459,12 +484,24 @@ class SurfaceLocator:
     C. Ericson, *Real-Time Collision Detection*, 2005, §5.1.5.
     """
 
-    def __init__(self, V, F):
+    def __init__(self, V, F, *, backend: str = "auto"):
         V = as_vertices(V)
         F = as_faces(F, V.shape[0])
+        if backend not in BACKENDS:
+            raise OptionError(f"unknown locator backend {backend!r}; use one of {', '.join(BACKENDS)}")
+        if backend == "auto":
+            backend = "bvh" if bvh_available() else "kdtree"
+        elif backend == "bvh":
+            require("numba", "fast", "the compiled BVH locator")
         self.V = V
         self.F = F
+        self.backend = backend
         self._tab = _TriangleTable(V, F)
+        if backend == "bvh":
+            from cardiac_unfold.mapping._bvh import TriangleBVH
+
+            self._bvh = TriangleBVH(V, F, self._tab.cols)
+            return
         cover, owner, own_rad, eps = _cover_points(V, F)
         self._owner = np.append(owner, 0)  # KD-tree "no neighbour" index maps to a real face
         self._own_rad = np.append(own_rad, np.inf)
@@ -498,9 +535,19 @@ class SurfaceLocator:
         v = np.full(k, np.nan)
         w = np.full(k, np.nan)
         d2 = np.full(k, np.inf)
-        for s in range(0, k, _QUERIES_PER_TREE_CALL):
-            sl = slice(s, min(k, s + _QUERIES_PER_TREE_CALL))
-            face[sl], v[sl], w[sl], d2[sl] = self._search(Q[sl], dmax)
+        if self.backend == "bvh":
+            # a hair above dmax² so that a point exactly at dmax is still found
+            best0 = dmax * dmax * (1 + 1e-12) if np.isfinite(dmax) else np.inf
+            if k > 4096:  # nearby queries one after another: the tree stays in cache (1.6x)
+                order = _spatial_order(Q)
+                fs, vs, ws, ds = self._bvh.nearest(np.take(Q, order, axis=0), best0)
+                face[order], v[order], w[order], d2[order] = fs, vs, ws, ds
+            else:
+                face, v, w, d2 = self._bvh.nearest(Q, best0)
+        else:
+            for s in range(0, k, _QUERIES_PER_TREE_CALL):
+                sl = slice(s, min(k, s + _QUERIES_PER_TREE_CALL))
+                face[sl], v[sl], w[sl], d2[sl] = self._search(Q[sl], dmax)
         dist = np.sqrt(d2)
         miss = (face < 0) | ~(dist <= dmax)
         face[miss] = -1
