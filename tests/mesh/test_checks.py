@@ -193,3 +193,18 @@ def test_boundary_loops_do_not_depend_on_the_order_of_the_triangles():
     assert len(got) == len(ref)
     for a, b in zip(ref, got):
         np.testing.assert_array_equal(a, b)
+
+
+def test_edge_connected_components_join_faces_through_edges_only():
+    V, F = grid(3)  # 8 triangles, one piece
+    assert (topology.edge_connected_components(F) == 0).all()
+    # two triangles touching at one vertex are two components (one piece through vertices)
+    bow = np.array([[0, 1, 2], [0, 3, 4]])
+    assert topology.edge_connected_components(bow).tolist() == [0, 1]
+    assert (topology.connected_face_components(bow, 5) == 0).all()
+    # faces outside the mask are -1 and do not connect the others
+    mask = np.ones(F.shape[0], dtype=bool)
+    mask[[2, 3, 4, 5]] = False  # two diagonal quads of the 2 x 2 grid stay: they share a vertex
+    lab = topology.edge_connected_components(F, mask, pairs=topology.interior_halfedge_pairs(F))
+    assert (lab[~mask] == -1).all()
+    assert np.unique(lab[mask]).size == 2

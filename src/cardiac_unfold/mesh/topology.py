@@ -267,3 +267,22 @@ def orient_faces(F: np.ndarray) -> tuple[np.ndarray, int]:
             " it cannot be unfolded"
         )
     return out, int(flip.sum())
+
+
+def edge_connected_components(
+    F: np.ndarray, mask: np.ndarray | None = None, *, pairs: np.ndarray | None = None
+) -> np.ndarray:
+    """Component label of each face ``(m,)``, faces connected through shared manifold edges
+    (unlike :func:`connected_face_components`, not through a lone shared vertex); ``-1`` for the
+    faces outside ``mask`` (default: all faces), which also do not connect the others.
+
+    ``pairs``: :func:`interior_halfedge_pairs` of ``F`` when already known."""
+    m = F.shape[0]
+    mask = np.ones(m, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    pf = (interior_halfedge_pairs(F) if pairs is None else pairs) // 3
+    p = pf[mask[pf[:, 0]] & mask[pf[:, 1]]]
+    G = sp.coo_matrix((np.ones(p.shape[0]), (p[:, 0], p[:, 1])), shape=(m, m))
+    _, lab = connected_components(G, directed=False)
+    out = np.full(m, -1, dtype=np.int64)
+    out[mask] = lab[mask]
+    return out

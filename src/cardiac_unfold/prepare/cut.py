@@ -45,7 +45,6 @@ from types import MappingProxyType
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from cardiac_unfold.anatomy import LASC_LABELS, OPENING_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
@@ -54,10 +53,13 @@ from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import face_areas, face_normals
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.mesh.topology import (
+    EdgeTopology,
     boundary_loops,
     connected_face_components,
     directed_edges,
+    edge_connected_components,
     edge_topology,
+    face_adjacency,
     interior_halfedge_pairs,
     loop_length,
 )
@@ -271,41 +273,16 @@ def parse_named_plane(text: str, *, allowed=OPENING_NAMES) -> tuple[str, Plane]:
 # regions
 
 
-@dataclass(frozen=True, eq=False)
-class _Topology:
-    """Edge incidence of one mesh, computed once and shared by the cutting steps."""
-
-    F: np.ndarray
-    half: np.ndarray  # (3m, 2) directed half-edges (see topology.directed_edges)
-    half_to_edge: np.ndarray  # (3m,)
-    edges: np.ndarray  # (e, 2)
-    face_count: np.ndarray  # (e,)
-    pair_edges: np.ndarray  # (k,) interior edges
-    pair_faces: np.ndarray  # (k, 2) their two faces
-    pair_half: np.ndarray  # (k, 2) their two half-edges
-
-
-def _topology(F: np.ndarray) -> _Topology:
-    topo = edge_topology(F)
-    ph = interior_halfedge_pairs(F, topo)
-    return _Topology(F, directed_edges(F), topo.half_to_edge, topo.edges, topo.face_count,
-                     topo.half_to_edge[ph[:, 0]], ph // 3, ph)
-
-
-def _face_components(topo: _Topology, mask: np.ndarray) -> np.ndarray:
-    """Component label of each face in ``mask`` through shared edges (−1 outside the mask)."""
-    m = topo.F.shape[0]
-    pf = topo.pair_faces
-    p = pf[mask[pf[:, 0]] & mask[pf[:, 1]]]
-    G = sp.coo_matrix((np.ones(p.shape[0]), (p[:, 0], p[:, 1])), shape=(m, m))
-    _, lab = connected_components(G, directed=False)
-    out = np.full(m, -1, dtype=np.int64)
-    out[mask] = lab[mask]
-    return out
+def _shared(F: np.ndarray, topo: EdgeTopology | None,
+            pairs: np.ndarray | None) -> tuple[EdgeTopology, np.ndarray]:
+    """The edge topology and the interior half-edge pairs of ``F``: computed once by
+    :func:`open_la` and shared by the cutting steps, or here when a step is called alone."""
+    topo = topo if topo is not None else edge_topology(F)
+    return topo, pairs if pairs is not None else interior_halfedge_pairs(F, topo)
 
 
 def plane_region(mesh: Mesh, plane: Plane, *, exclude=None, prefer=None,
-                 _topo: _Topology | None = None) -> np.ndarray:
+                 _topo: EdgeTopology | None = None, _pairs: np.ndarray | None = None) -> np.ndarray:
     """Faces removed by a plane cut: the connected part of the far side that the cut is about.
 
     The far side is the faces whose centroid has ``plane.signed_distance > 0``. Of its connected
@@ -327,14 +304,14 @@ def plane_region(mesh: Mesh, plane: Plane, *, exclude=None, prefer=None,
         Empty (all False) when no face lies beyond the plane.
     """
     V, F = mesh.V, mesh.F
-    topo = _topo if _topo is not None else _topology(F)
+    topo, ph = _shared(F, _topo, _pairs)
     s = plane.signed_distance(V[F].mean(axis=1))
     beyond = s > 0
     if exclude is not None:
         beyond &= ~np.asarray(exclude, dtype=bool)
     if not beyond.any():
         return beyond
-    lab = _face_components(topo, beyond)
+    lab = edge_connected_components(F, beyond, pairs=ph)
     ids = np.unique(lab[beyond])
     if ids.size == 1:
         return beyond
@@ -346,11 +323,11 @@ def plane_region(mesh: Mesh, plane: Plane, *, exclude=None, prefer=None,
         best = int(np.argmax(score))
         if score[best] > 0:
             return lab == best
-    pairs = topo.pair_faces
+    pairs = ph // 3
     a, b = lab[pairs[:, 0]], lab[pairs[:, 1]]
     cut = (a >= 0) != (b >= 0)
     comp = np.where(a[cut] >= 0, a[cut], b[cut])
-    mid = V[topo.edges[topo.pair_edges[cut]]].mean(axis=1)
+    mid = V[topo.edges[topo.half_to_edge[ph[cut, 0]]]].mean(axis=1)
     n = int(lab.max()) + 1
     cnt = np.bincount(comp, minlength=n)
     cen = np.stack([np.bincount(comp, weights=mid[:, k], minlength=n) for k in range(3)], axis=1)
@@ -361,7 +338,7 @@ def plane_region(mesh: Mesh, plane: Plane, *, exclude=None, prefer=None,
 
 
 def label_region(mesh: Mesh, label: int, *, array: str = "autolabels",
-                 _topo: _Topology | None = None) -> np.ndarray:
+                 _pairs: np.ndarray | None = None) -> np.ndarray:
     """Faces with at least one vertex of ``label``: the largest connected patch of them.
 
     Returns
@@ -373,13 +350,13 @@ def label_region(mesh: Mesh, label: int, *, array: str = "autolabels",
     hit = (lab == int(label))[mesh.F].any(axis=1)
     if not hit.any():
         return hit
-    comp = _face_components(_topo if _topo is not None else _topology(mesh.F), hit)
+    comp = edge_connected_components(mesh.F, hit, pairs=_pairs)
     sizes = np.bincount(comp[hit])
     return comp == int(np.argmax(sizes))
 
 
 def prune_cut(F: np.ndarray, keep, n_vertices: int, *, max_iter: int = 500,
-              _topo: _Topology | None = None) -> np.ndarray:
+              _topo: EdgeTopology | None = None) -> np.ndarray:
     """Clean a face selection so that its boundary is a set of simple loops on one piece.
 
     Repeats until nothing changes: removes triangles with two or three boundary edges (ears and
@@ -407,7 +384,8 @@ def prune_cut(F: np.ndarray, keep, n_vertices: int, *, max_iter: int = 500,
     >>> bool(prune_cut(m.F, keep, m.n_vertices).sum() < keep.sum())
     True
     """
-    topo = _topo if _topo is not None else _topology(F)
+    topo = _topo if _topo is not None else edge_topology(F)
+    half = directed_edges(F)
     keep = np.asarray(keep, dtype=bool).copy()
     hface = np.arange(3 * F.shape[0]) // 3
     for _ in range(max_iter):
@@ -417,7 +395,7 @@ def prune_cut(F: np.ndarray, keep, n_vertices: int, *, max_iter: int = 500,
         kept_count = np.bincount(topo.half_to_edge[hk], minlength=topo.edges.shape[0])
         on_b = hk & (kept_count[topo.half_to_edge] == 1)
         bad = keep & (on_b.reshape(-1, 3).sum(axis=1) >= 2)
-        bow = np.bincount(topo.half[on_b, 0], minlength=n_vertices) > 1
+        bow = np.bincount(half[on_b, 0], minlength=n_vertices) > 1
         bad |= keep & bow[F].any(axis=1)
         if not bad.any():
             idx = np.flatnonzero(keep)
@@ -536,9 +514,11 @@ def _snap(V: np.ndarray, F: np.ndarray, verts: np.ndarray, plane: Plane,
     return W
 
 
-def _prepared(mesh: Mesh) -> tuple[Mesh, _Topology, list]:
-    """Check the input is a closed sphere-like surface; repair only when something needs it."""
-    topo = _topology(mesh.F)
+def _prepared(mesh: Mesh) -> tuple[Mesh, EdgeTopology, np.ndarray, list]:
+    """Check the input is a closed sphere-like surface; repair only when something needs it.
+
+    Returns the mesh, its edge topology, its interior half-edge pairs and the repair actions."""
+    topo = edge_topology(mesh.F)
     if (topo.face_count == 1).any():
         loops = boundary_loops(mesh.F, mesh.n_vertices)
         raise TopologyError(
@@ -547,8 +527,7 @@ def _prepared(mesh: Mesh) -> tuple[Mesh, _Topology, list]:
             " directly; 'prepare' opens closed surfaces only"
         )
     F = mesh.F
-    ph = topo.pair_half
-    consistent = bool((topo.half[ph[:, 0], 0] == topo.half[ph[:, 1], 1]).all())
+    consistent = bool(face_adjacency(F, topo)[1].all())
     srt = np.sort(F, axis=1)
     o = np.lexsort(srt.T[::-1])
     dup = bool((srt[o[1:]] == srt[o[:-1]]).all(axis=1).any())
@@ -557,9 +536,9 @@ def _prepared(mesh: Mesh) -> tuple[Mesh, _Topology, list]:
              and not degenerate_faces(mesh.V, F).any()
              and bool((connected_face_components(F, mesh.n_vertices) == 0).all()))
     if clean:
-        return mesh, topo, []
+        return (mesh, *_shared(F, topo, None), [])
     rep = repair(mesh, keep_largest=True)
-    return rep.mesh, _topology(rep.mesh.F), list(rep.actions)
+    return (rep.mesh, *_shared(rep.mesh.F, None, None), list(rep.actions))
 
 
 def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | None = None,
@@ -638,7 +617,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         )
     if not (np.isfinite(fill_holes_below_mm) and fill_holes_below_mm >= 0):
         raise OptionError(f"fill_holes_below_mm={fill_holes_below_mm}; expected >= 0 mm")
-    base, topo, actions = _prepared(mesh)
+    base, topo, ph, actions = _prepared(mesh)
     V, F = base.V, base.F
     chi = base.n_vertices - topo.edges.shape[0] + base.n_faces
     if chi != 2 and not (topo.face_count == 1).any():
@@ -660,7 +639,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
                 f" {', '.join(base.point_data) or 'none'}); use --pv NAME:X,Y,Z or --cut instead"
             )
         for nm in OPENING_NAMES:
-            reg = label_region(base, LASC_LABELS[nm], array=label_array, _topo=topo)
+            reg = label_region(base, LASC_LABELS[nm], array=label_array, _pairs=ph)
             if reg.any():
                 regions[nm] = reg
                 methods[nm] = "labels"
@@ -675,7 +654,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             actions.append(f"no {', '.join(missing)} label: not cut")
     taken = np.zeros(base.n_faces, dtype=bool)
     for nm, pl in planes.items():
-        reg = plane_region(base, pl, exclude=taken, _topo=topo)
+        reg = plane_region(base, pl, exclude=taken, _topo=topo, _pairs=ph)
         if not reg.any():
             raise LandmarkError(
                 f"the {nm} plane (--cut {nm}:...) has no surface on its normal's side; the normal"
@@ -695,7 +674,8 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         for nm, p in points.items():
             ring = finder.find(p, name=nm, max_distance_mm=max_distance_mm)
             pl = Plane(ring.centroid, ring.normal)
-            reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken, _topo=topo)
+            reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken,
+                               _topo=topo, _pairs=ph)
             a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
             if not reg.any() or a_reg > 1.5 * a_ring + 10 * mean_edge**2:
                 reg = ring.vein_faces & ~taken
@@ -719,7 +699,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         mvp = mv_plane
         mv_method = "mv-plane"
         mv_reg = plane_region(base, mvp, exclude=_dilate(F, vein_union, base.n_vertices, 2),
-                              _topo=topo)
+                              _topo=topo, _pairs=ph)
         if not mv_reg.any():
             raise LandmarkError(
                 "no surface lies beyond the MV plane (on its normal's side): check --mv-plane"
@@ -727,12 +707,12 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             )
     else:
         pv = [nm for nm in OPENING_NAMES[:4] if nm in regions]
-        cents = np.asarray([_region_rim_centroid(base, regions[nm], topo) for nm in pv]).reshape(-1, 3)
+        cents = np.asarray([_region_rim_centroid(base, regions[nm], topo, ph) for nm in pv]).reshape(-1, 3)
         mv_method = "mv-auto"
         mvp, mv_reg = None, None
         for frac in np.arange(0.70, 0.92, 0.03):
             cand = auto_mitral_plane(base, vein_union, cents, mv_near=mv_near, fraction=float(frac))
-            reg = plane_region(base, cand, exclude=vein_union, _topo=topo)
+            reg = plane_region(base, cand, exclude=vein_union, _topo=topo, _pairs=ph)
             if not reg.any():
                 break
             if not (_dilate(F, reg, base.n_vertices, 2) & vein_union).any():
@@ -876,10 +856,12 @@ def _dilate(F: np.ndarray, faces: np.ndarray, n_vertices: int, rings: int = 1) -
     return out
 
 
-def _region_rim_centroid(mesh: Mesh, region: np.ndarray, topo: _Topology) -> np.ndarray:
-    """Centroid of the edges between a face region and the rest (its cut ring), mm."""
-    pf = topo.pair_faces
+def _region_rim_centroid(mesh: Mesh, region: np.ndarray, topo: EdgeTopology,
+                         ph: np.ndarray) -> np.ndarray:
+    """Centroid of the edges between a face region and the rest (its cut ring), mm; ``ph``: the
+    interior half-edge pairs."""
+    pf = ph // 3
     rim = region[pf[:, 0]] != region[pf[:, 1]]
     if not rim.any():
         return mesh.V[mesh.F[region]].mean(axis=(0, 1))
-    return mesh.V[topo.edges[topo.pair_edges[rim]]].mean(axis=(0, 1))
+    return mesh.V[topo.edges[topo.half_to_edge[ph[rim, 0]]]].mean(axis=(0, 1))
