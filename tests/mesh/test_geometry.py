@@ -34,3 +34,14 @@ def test_areas_and_cotangents_of_a_right_triangle():
     # angles: 90° at vertex 0, atan(4/3) at vertex 1, atan(3/4) at vertex 2
     np.testing.assert_allclose(geometry.corner_cotangents(V, F)[0], [0.0, 3 / 4, 4 / 3], atol=1e-15)
     np.testing.assert_allclose(geometry.edge_lengths(V, F)[0], [5.0, 4.0, 3.0])
+
+
+def test_loop_centroid_is_length_weighted():
+    # a 2 x 1 rectangle, its long bottom side sampled densely: the vertex mean is pulled down,
+    # the length-weighted centroid stays at the rectangle's centre
+    bottom = np.c_[np.linspace(0.0, 2.0, 21)[:-1], np.zeros(20), np.zeros(20)]
+    V = np.r_[bottom, [[2.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 1.0, 0.0]]]
+    loop = np.arange(V.shape[0])
+    np.testing.assert_allclose(geometry.loop_centroid(V, loop), [1.0, 0.5, 0.0], atol=1e-12)
+    assert V.mean(axis=0)[1] < 0.2
+    np.testing.assert_array_equal(geometry.loop_centroid(np.ones((3, 3)), np.arange(3)), [1.0, 1.0, 1.0])

@@ -102,3 +102,17 @@ def signed_volume(V: np.ndarray, F: np.ndarray, ref=None) -> float:
     o = V.mean(axis=0) if ref is None else np.asarray(ref, dtype=np.float64)
     a, b, c = (V[F[:, k]] - o for k in range(3))
     return float(np.einsum("ij,ij->i", a, _cross(b, c)).sum() / 6.0)
+
+
+def loop_centroid(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Centroid of a closed polyline (each edge weighted by its length), ``(3,)`` mm.
+
+    Independent of how densely the loop is sampled, and rigid-motion equivariant; for a planar
+    loop it lies in the loop's plane.
+    """
+    P = V[loop]
+    Q = np.roll(P, -1, axis=0)
+    ln = np.linalg.norm(Q - P, axis=1)
+    if ln.sum() <= 0:
+        return P.mean(axis=0)
+    return ((P + Q) * 0.5 * ln[:, None]).sum(axis=0) / ln.sum()

@@ -88,7 +88,7 @@ from cardiac_unfold.metrics.geodesic import (
     have_exact,
     ratio_summary,
 )
-from cardiac_unfold.unfold.boundary import loop_centroid, rim_plane_normal, ring_label
+from cardiac_unfold.unfold.boundary import rim_plane_normal, ring_label
 
 PV_NAMES = ("LSPV", "LIPV", "RSPV", "RIPV")
 OPENING_NAMES = (*PV_NAMES, "LAA")
@@ -360,7 +360,7 @@ def find_openings(
         raw.append(
             dict(
                 vertices=lp,
-                centroid_mm=loop_centroid(V, lp),
+                centroid_mm=geometry.loop_centroid(V, lp),
                 perimeter_mm=topology.loop_length(V, lp),
                 label=ring_label(F, lp, point_labels=plab, cell_labels=clab),
             )
@@ -434,7 +434,7 @@ def find_openings(
         notes.append(f"{len(unnamed)} hole(s) without a name: {unnamed}")
     return AtrialOpenings(
         rim=rim,
-        rim_centroid_mm=loop_centroid(V, rim),
+        rim_centroid_mm=geometry.loop_centroid(V, rim),
         holes=holes,
         naming=naming,
         notes=tuple(notes),

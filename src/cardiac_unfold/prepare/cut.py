@@ -50,7 +50,7 @@ from cardiac_unfold.anatomy import LASC_LABELS, OPENING_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh.checks import degenerate_faces, repair
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import face_areas, face_normals
+from cardiac_unfold.mesh.geometry import face_areas, face_normals, loop_centroid
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.mesh.topology import (
     EdgeTopology,
@@ -480,7 +480,7 @@ def _loop_frame(V: np.ndarray, loop: np.ndarray, towards) -> tuple[np.ndarray, n
     Q = np.roll(P, -1, axis=0)
     w = np.linalg.norm(Q - P, axis=1)
     mid = 0.5 * (P + Q)
-    c = (mid * w[:, None]).sum(axis=0) / max(w.sum(), 1e-300)
+    c = loop_centroid(V, loop)
     X = (mid - c) * np.sqrt(w)[:, None]
     _, U = np.linalg.eigh(X.T @ X)
     n = U[:, 0]

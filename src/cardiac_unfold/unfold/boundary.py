@@ -7,7 +7,8 @@
 * :func:`hole_fans`: every other boundary loop (PV ostium, LAA, defect) is closed *for the solve
   only* by a fan to a virtual vertex at the loop's length-weighted centroid, so that the linear
   system is that of a topological disc; the fans are never part of an output.
-* :func:`loop_centroid`, :class:`Hole`: what is reported about each hole.
+* :class:`Hole`: what is reported about each hole (its centroid:
+  :func:`cardiac_unfold.mesh.geometry.loop_centroid`).
 
 References
 ----------
@@ -24,6 +25,7 @@ import numpy as np
 
 from cardiac_unfold.errors import TopologyError
 from cardiac_unfold.mesh import geometry
+from cardiac_unfold.mesh.geometry import loop_centroid
 
 BOUNDARIES = ("square", "disc")
 
@@ -31,20 +33,6 @@ BOUNDARIES = ("square", "disc")
 def _edge_lengths(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     P = V[loop]
     return np.linalg.norm(np.roll(P, -1, axis=0) - P, axis=1)
-
-
-def loop_centroid(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
-    """Centroid of a closed polyline (each edge weighted by its length), ``(3,)`` mm.
-
-    Independent of how densely the loop is sampled, and rigid-motion equivariant; for a planar
-    loop it lies in the loop's plane.
-    """
-    P = V[loop]
-    Q = np.roll(P, -1, axis=0)
-    ln = np.linalg.norm(Q - P, axis=1)
-    if ln.sum() <= 0:
-        return P.mean(axis=0)
-    return ((P + Q) * 0.5 * ln[:, None]).sum(axis=0) / ln.sum()
 
 
 def rim_parameter(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
@@ -116,10 +104,10 @@ def rim_plane_normal(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
 def default_start(V: np.ndarray, F: np.ndarray, loop: np.ndarray, *, areas=None) -> int:
     """The documented default start vertex of the rim (a position in ``loop``).
 
-    With ``c`` the rim centroid (:func:`loop_centroid`), ``n`` the normal of the rim plane and
-    ``g`` the area-weighted centroid of the surface, let ``d`` be ``g − c`` projected onto the rim
-    plane: the direction in which the chamber leans over its valve. The start is the rim vertex
-    farthest along ``d``. Both centroids are integrals over the surface, so the choice is stable
+    With ``c`` the rim centroid (:func:`~cardiac_unfold.mesh.geometry.loop_centroid`), ``n`` the
+    normal of the rim plane and ``g`` the area-weighted centroid of the surface, let ``d`` be
+    ``g − c`` projected onto the rim plane: the direction in which the chamber leans over its
+    valve. The start is the rim vertex farthest along ``d``. Both centroids are integrals over the surface, so the choice is stable
     under remeshing and noise and follows any rigid motion. If the surface is symmetric about the
     rim axis (``|d|`` below 1e-6 of the rim's radius, e.g. a hemisphere) the rim vertex farthest
     from ``c`` is taken instead (ties: the lowest position).
@@ -197,7 +185,8 @@ class Hole:
     n_vertices : int
     perimeter_mm : float, mm
     centroid_mm : tuple of 3 floats, mm
-        Length-weighted centroid of the loop (:func:`loop_centroid`).
+        Length-weighted centroid of the loop
+        (:func:`~cardiac_unfold.mesh.geometry.loop_centroid`).
     label : int or float or None
         Most common value of the ``autolabels`` array (LASC convention: 76-79 veins, 37 LAA)
         over the ring of triangles touching the hole (their vertices for a point array, the
@@ -251,7 +240,6 @@ __all__ = [
     "boundary_positions",
     "default_start",
     "hole_fans",
-    "loop_centroid",
     "rim_parameter",
     "rim_plane_normal",
     "ring_label",
