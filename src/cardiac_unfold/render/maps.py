@@ -1,5 +1,10 @@
 """2D maps of an unfold (matplotlib, Agg): a scalar or label field on the uv triangles, the map's
-boundary and its holes outlined and named, axes in millimetres."""
+boundary and its holes outlined and named, axes in millimetres.
+
+* :func:`draw_map` — the one map-drawing implementation, into a given matplotlib axes (used by
+  :func:`plot_map` and by every map panel of :mod:`cardiac_unfold.render.metrics_plots`);
+* :func:`plot_map` — a single map with its colour bar and marked points, written as a PNG.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,121 @@ import numpy as np
 
 from cardiac_unfold.anatomy import LASC_NAMES
 from cardiac_unfold.errors import require
+
+
+def draw_map(
+    ax,
+    uv,
+    F,
+    *,
+    values=None,
+    cmap="viridis",
+    vmin=None,
+    vmax=None,
+    loops=(),
+    loop_names=(),
+    edgecolor=None,
+    loop_width: float = 1.0,
+    label_size: float = 8,
+):
+    """Draw per-vertex (Gouraud) or per-triangle (flat) values on the map into ``ax``.
+
+    Returns the matplotlib mappable (None when ``values`` is None: the triangulation is drawn in
+    light grey). Non-finite per-vertex values are shown as the median. Loops are outlined in black
+    (``loop_width`` points) and named (``label_size`` points) at their 2D centroid, small holes
+    beside it with a leader line (:func:`label_positions`).
+    """
+    import matplotlib.tri as mtri
+
+    uv = np.asarray(uv, dtype=np.float64)
+    F = np.asarray(F)
+    tri = mtri.Triangulation(uv[:, 0], uv[:, 1], F)
+    pc = None
+    if values is None:
+        ax.triplot(tri, color="0.7", lw=0.2)
+    else:
+        values = np.asarray(values, dtype=np.float64)
+        if values.shape[0] == uv.shape[0] and values.shape[0] != F.shape[0]:
+            v = np.where(np.isfinite(values), values, np.nanmedian(values))
+            pc = ax.tripcolor(tri, v, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
+        else:
+            pc = ax.tripcolor(
+                tri,
+                facecolors=values,
+                cmap=cmap,
+                vmin=vmin,
+                vmax=vmax,
+                edgecolors="none" if edgecolor is None else edgecolor,
+            )
+    for lp in loops or ():
+        P = uv[np.r_[lp, lp[:1]]]
+        ax.plot(P[:, 0], P[:, 1], color="k", lw=loop_width)
+    _label_loops(ax, uv, loops or (), loop_names or (), fontsize=label_size)
+    ax.set_aspect("equal")
+    ax.set_xlabel("u (mm)")
+    ax.set_ylabel("v (mm)")
+    return pc
+
+
+def label_positions(centres: np.ndarray, sizes: np.ndarray, extent: float) -> np.ndarray:
+    """Where to write the names of holes on a map: at the hole if it is large, else pushed out
+    from the middle of the named holes (and from each other) so that small, close holes stay
+    readable. ``centres (k, 2)``, ``sizes (k,)`` (2D diameters), ``extent`` the map's size."""
+    C = np.asarray(centres, dtype=np.float64)
+    if C.shape[0] == 0:
+        return C
+    pos = C.copy()
+    small = np.asarray(sizes) < 0.1 * extent
+    mid = C.mean(axis=0)
+    for i in np.flatnonzero(small):
+        d = C[i] - mid
+        n = np.linalg.norm(d)
+        d = d / n if n > 1e-9 * extent else np.array([0.0, 1.0])
+        pos[i] = C[i] + 0.08 * extent * d
+    dmin = 0.065 * extent
+    for _ in range(20):
+        moved = False
+        for i in range(len(pos)):
+            for j in range(i + 1, len(pos)):
+                d = pos[j] - pos[i]
+                n = np.linalg.norm(d)
+                if n < dmin:
+                    d = d / n if n > 1e-12 else np.array([0.0, 1.0])
+                    pos[i] -= 0.5 * (dmin - n) * d
+                    pos[j] += 0.5 * (dmin - n) * d
+                    moved = True
+        if not moved:
+            break
+    return pos
+
+
+def _label_loops(ax, uv, loops, names, *, fontsize: float = 8):
+    named = [(lp, nm) for lp, nm in zip(loops, names) if nm]
+    if not named:
+        return
+    extent = float(np.ptp(uv, axis=0).max())
+    C = np.array([uv[lp].mean(axis=0) for lp, _ in named])
+    size = np.array([float(np.ptp(uv[lp], axis=0).max()) for lp, _ in named])
+    pos = label_positions(C, size, extent)
+    for (_, nm), c, p in zip(named, C, pos):
+        if np.linalg.norm(p - c) > 1e-9:
+            ax.plot([c[0], p[0]], [c[1], p[1]], color="k", lw=0.6)
+        ax.text(
+            p[0],
+            p[1],
+            nm,
+            ha="center",
+            va="center",
+            fontsize=fontsize,
+            weight="bold",
+            bbox={
+                "boxstyle": "round,pad=0.15",
+                "fc": "white",
+                "ec": "0.5",
+                "lw": 0.5,
+                "alpha": 0.9,
+            },
+        )
 
 
 def plot_map(
@@ -42,7 +162,8 @@ def plot_map(
         Per-vertex values are Gouraud-shaded; per-triangle values are flat. ``None`` draws the
         triangulation in light grey.
     loops, loop_names : optional
-        Boundary loops (vertex indices) to outline; names are written at the loop centroid.
+        Boundary loops (vertex indices) to outline; names are written at the loop centroid (beside
+        it for small holes, see :func:`draw_map`).
     categorical : bool
         Treat ``values`` as labels (discrete colours, no colour bar gradient).
     points_uv : (k, 2) float, mm, optional
@@ -50,54 +171,33 @@ def plot_map(
         names them in the legend.
     """
     plt = require("matplotlib.pyplot", "render", "drawing a map")
-    import matplotlib.tri as mtri
 
     uv = np.asarray(uv, dtype=np.float64)
-    tri = mtri.Triangulation(uv[:, 0], uv[:, 1], np.asarray(F))
+    F = np.asarray(F)
     fig, ax = plt.subplots(figsize=(7.2, 6.4), constrained_layout=True)
-    if values is None:
-        ax.triplot(tri, color="0.75", lw=0.2)
-    else:
+    vmin = vmax = None
+    if values is not None and categorical:
         values = np.asarray(values, dtype=np.float64)
+        labels, inv = np.unique(values[np.isfinite(values)], return_inverse=True)
+        cmap = plt.get_cmap("tab10", max(len(labels), 1))
+        v = np.full(values.shape, np.nan)
+        v[np.isfinite(values)] = inv
+        values = np.nanmax(v[F], axis=1) if v.shape[0] == uv.shape[0] else v  # per triangle
+        vmin, vmax = -0.5, len(labels) - 0.5
+    pc = draw_map(ax, uv, F, values=values, cmap=cmap, vmin=vmin, vmax=vmax, loops=loops or (),
+                  loop_names=loop_names or (), loop_width=1.2, label_size=10)
+    if pc is not None:
         if categorical:
-            labels, inv = np.unique(values[np.isfinite(values)], return_inverse=True)
-            cm = plt.get_cmap("tab10", max(len(labels), 1))
-            v = np.full(values.shape, np.nan)
-            v[np.isfinite(values)] = inv
-            fvals = np.nanmax(v[np.asarray(F)], axis=1) if v.shape[0] == uv.shape[0] else v
-            pc = ax.tripcolor(tri, facecolors=fvals, cmap=cm, vmin=-0.5, vmax=len(labels) - 0.5)
             cb = fig.colorbar(pc, ax=ax, ticks=np.arange(len(labels)), shrink=0.8)
             cb.ax.set_yticklabels([LASC_NAMES.get(int(x), str(int(x))) for x in labels])
         else:
-            shading = "gouraud" if values.shape[0] == uv.shape[0] else "flat"
-            kw = {"shading": shading} if shading == "gouraud" else {"facecolors": values}
-            pc = (
-                ax.tripcolor(tri, values, cmap=cmap, **kw)
-                if shading == "gouraud"
-                else ax.tripcolor(tri, cmap=cmap, **kw)
-            )
             cb = fig.colorbar(pc, ax=ax, shrink=0.8)
         if colorbar_label:
             cb.set_label(colorbar_label)
         if edges:
-            ax.triplot(tri, color="k", lw=0.1, alpha=0.3)
-    extent = float(np.ptp(uv, axis=0).max()) or 1.0
-    named = [i for i, lp in enumerate(loops or []) if loop_names and i < len(loop_names) and loop_names[i]]
-    centre_all = np.mean([uv[loops[i]].mean(axis=0) for i in named], axis=0) if named else None
-    for i, lp in enumerate(loops or []):
-        P = uv[np.r_[lp, lp[:1]]]
-        ax.plot(P[:, 0], P[:, 1], color="k", lw=1.2)
-        if i in named:
-            c = uv[lp].mean(axis=0)
-            r = float(np.linalg.norm(uv[lp] - c, axis=1).max())
-            at = c
-            if r < 0.04 * extent:  # a small hole: put its name beside it, with a leader line
-                d = c - centre_all
-                d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([0.0, 1.0])
-                at = c + d * (r + 0.05 * extent)
-                ax.plot([c[0], at[0]], [c[1], at[1]], color="k", lw=0.6)
-            ax.text(at[0], at[1], loop_names[i], ha="center", va="center", fontsize=10, weight="bold",
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})
+            import matplotlib.tri as mtri
+
+            ax.triplot(mtri.Triangulation(uv[:, 0], uv[:, 1], F), color="k", lw=0.1, alpha=0.3)
     if points_uv is not None and len(points_uv):
         P = np.asarray(points_uv, dtype=np.float64)
         ok = np.isfinite(P).all(axis=1)
@@ -107,9 +207,6 @@ def plot_map(
                         fontsize=8, weight="bold")
         if points_label:
             ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
-    ax.set_aspect("equal")
-    ax.set_xlabel("u (mm)")
-    ax.set_ylabel("v (mm)")
     if title:
         ax.set_title(title)
 

@@ -11,8 +11,9 @@
 * :func:`shapes_figure_png` — the regular-shape reproduction (Fig. 8): one column per shape, rows
   3D texture, unfold texture, distortion map.
 
-Single maps without a ratio scale use :func:`cardiac_unfold.render.maps.plot_map`; the panels here
-need a shared, centred log colour scale and several maps per figure, hence an axes-level helper.
+Every map panel is drawn by :func:`cardiac_unfold.render.maps.draw_map` (the one map-drawing
+implementation, also behind :func:`~cardiac_unfold.render.maps.plot_map`); the panels here add a
+shared, centred log colour scale and several maps per figure.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 
 from cardiac_unfold.errors import require
 from cardiac_unfold.mesh import Mesh
+from cardiac_unfold.render.maps import draw_map
 
 #: colours of the regions of :data:`cardiac_unfold.metrics.regions.REGIONS`
 REGION_COLORS = {
@@ -46,117 +48,6 @@ def _save(fig, path, dpi: int = 150) -> Path:
     from cardiac_unfold.render import save_figure
 
     return save_figure(fig, path, dpi=dpi)
-
-
-def draw_map(
-    ax,
-    uv,
-    F,
-    *,
-    values=None,
-    cmap="viridis",
-    vmin=None,
-    vmax=None,
-    loops=(),
-    loop_names=(),
-    edgecolor=None,
-):
-    """Draw per-vertex (Gouraud) or per-triangle (flat) values on the map into ``ax``.
-
-    Returns the matplotlib mappable (None when ``values`` is None). Loops are outlined in black and
-    named at their 2D centroid.
-    """
-    import matplotlib.tri as mtri
-
-    uv = np.asarray(uv, dtype=np.float64)
-    F = np.asarray(F)
-    tri = mtri.Triangulation(uv[:, 0], uv[:, 1], F)
-    pc = None
-    if values is None:
-        ax.triplot(tri, color="0.7", lw=0.2)
-    else:
-        values = np.asarray(values, dtype=np.float64)
-        if values.shape[0] == uv.shape[0] and values.shape[0] != F.shape[0]:
-            v = np.where(np.isfinite(values), values, np.nanmedian(values))
-            pc = ax.tripcolor(tri, v, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
-        else:
-            pc = ax.tripcolor(
-                tri,
-                facecolors=values,
-                cmap=cmap,
-                vmin=vmin,
-                vmax=vmax,
-                edgecolors="none" if edgecolor is None else edgecolor,
-            )
-    for lp in loops or ():
-        P = uv[np.r_[lp, lp[:1]]]
-        ax.plot(P[:, 0], P[:, 1], color="k", lw=1.0)
-    _label_loops(ax, uv, loops or (), loop_names or ())
-    ax.set_aspect("equal")
-    ax.set_xlabel("u (mm)")
-    ax.set_ylabel("v (mm)")
-    return pc
-
-
-def label_positions(centres: np.ndarray, sizes: np.ndarray, extent: float) -> np.ndarray:
-    """Where to write the names of holes on a map: at the hole if it is large, else pushed out
-    from the middle of the named holes (and from each other) so that small, close holes stay
-    readable. ``centres (k, 2)``, ``sizes (k,)`` (2D diameters), ``extent`` the map's size."""
-    C = np.asarray(centres, dtype=np.float64)
-    if C.shape[0] == 0:
-        return C
-    pos = C.copy()
-    small = np.asarray(sizes) < 0.1 * extent
-    mid = C.mean(axis=0)
-    for i in np.flatnonzero(small):
-        d = C[i] - mid
-        n = np.linalg.norm(d)
-        d = d / n if n > 1e-9 * extent else np.array([0.0, 1.0])
-        pos[i] = C[i] + 0.08 * extent * d
-    dmin = 0.065 * extent
-    for _ in range(20):
-        moved = False
-        for i in range(len(pos)):
-            for j in range(i + 1, len(pos)):
-                d = pos[j] - pos[i]
-                n = np.linalg.norm(d)
-                if n < dmin:
-                    d = d / n if n > 1e-12 else np.array([0.0, 1.0])
-                    pos[i] -= 0.5 * (dmin - n) * d
-                    pos[j] += 0.5 * (dmin - n) * d
-                    moved = True
-        if not moved:
-            break
-    return pos
-
-
-def _label_loops(ax, uv, loops, names):
-    named = [(lp, nm) for lp, nm in zip(loops, names) if nm]
-    if not named:
-        return
-    extent = float(np.ptp(uv, axis=0).max())
-    C = np.array([uv[lp].mean(axis=0) for lp, _ in named])
-    size = np.array([float(np.ptp(uv[lp], axis=0).max()) for lp, _ in named])
-    pos = label_positions(C, size, extent)
-    for (_, nm), c, p in zip(named, C, pos):
-        if np.linalg.norm(p - c) > 1e-9:
-            ax.plot([c[0], p[0]], [c[1], p[1]], color="k", lw=0.6)
-        ax.text(
-            p[0],
-            p[1],
-            nm,
-            ha="center",
-            va="center",
-            fontsize=8,
-            weight="bold",
-            bbox={
-                "boxstyle": "round,pad=0.15",
-                "fc": "white",
-                "ec": "0.5",
-                "lw": 0.5,
-                "alpha": 0.9,
-            },
-        )
 
 
 def auto_factor(ratio, *, lo: float = 4.0, hi: float = 16.0) -> float:
@@ -660,7 +551,6 @@ def shapes_figure_png(results, path, *, max_factor: float = 4.0, title: str = ""
 
 __all__ = [
     "REGION_COLORS",
-    "draw_map",
     "distortion_map_png",
     "scatter_grid_png",
     "lesion_ratio_png",
