@@ -45,3 +45,11 @@ def test_loop_centroid_is_length_weighted():
     np.testing.assert_allclose(geometry.loop_centroid(V, loop), [1.0, 0.5, 0.0], atol=1e-12)
     assert V.mean(axis=0)[1] < 0.2
     np.testing.assert_array_equal(geometry.loop_centroid(np.ones((3, 3)), np.arange(3)), [1.0, 1.0, 1.0])
+
+
+def test_area_centroid_weights_triangles_by_area():
+    V = np.array([[0.0, 0, 0], [2, 0, 0], [0, 2, 0], [10, 0, 0], [11, 0, 0], [10, 1, 0]])
+    F = np.array([[0, 1, 2], [3, 4, 5]])  # areas 2 and 0.5
+    c = (2.0 * V[:3].mean(axis=0) + 0.5 * V[3:].mean(axis=0)) / 2.5
+    np.testing.assert_allclose(geometry.area_centroid(V, F), c, atol=1e-12)
+    np.testing.assert_allclose(geometry.area_centroid(V, F[:1]), [2 / 3, 2 / 3, 0], atol=1e-12)

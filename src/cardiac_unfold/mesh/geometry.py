@@ -116,3 +116,12 @@ def loop_centroid(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     if ln.sum() <= 0:
         return P.mean(axis=0)
     return ((P + Q) * 0.5 * ln[:, None]).sum(axis=0) / ln.sum()
+
+
+def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None) -> np.ndarray:
+    """Area-weighted centroid of the triangles ``F`` (the surface as a thin shell), ``(3,)`` mm.
+
+    ``areas``: :func:`face_areas` of ``F`` when already known."""
+    A = face_areas(V, F) if areas is None else areas
+    tri_centroids = (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0
+    return (A[:, None] * tri_centroids).sum(axis=0) / max(A.sum(), np.finfo(float).tiny)

@@ -505,8 +505,7 @@ def atrial_frame(V, F, openings: AtrialOpenings) -> AtrialFrame:
     hand = "right"
     if sup @ s_veins < 0:
         sup, hand = -sup, "left"
-    A = geometry.face_areas(V, F)
-    origin = (A[:, None] * (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0).sum(axis=0) / A.sum()
+    origin = geometry.area_centroid(V, F)
     return AtrialFrame(origin=origin, left=left, posterior=post, superior=sup, handedness=hand)
 
 

@@ -50,7 +50,7 @@ from cardiac_unfold.anatomy import LASC_LABELS, OPENING_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh.checks import degenerate_faces, repair
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import face_areas, face_normals, loop_centroid
+from cardiac_unfold.mesh.geometry import area_centroid, face_areas, face_normals, loop_centroid
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.mesh.topology import (
     EdgeTopology,
@@ -779,7 +779,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
     fills = []
     info: dict[str, CutLoop] = {}
     loops_out: dict[str, np.ndarray] = {}
-    centre = (V[F].mean(axis=1) * A[:, None]).sum(axis=0) / A.sum()
+    centre = area_centroid(V, F, A)
     n_defect = 0
     extra = []
     for nm in names:

@@ -40,7 +40,7 @@ import numpy as np
 
 from cardiac_unfold.errors import InputFileError, LandmarkError, OptionError
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import face_areas
+from cardiac_unfold.mesh.geometry import area_centroid
 from cardiac_unfold.prepare.cut import Plane, _triple
 
 __all__ = ["read_mitral_plane", "parse_mv_plane", "auto_mitral_plane"]
@@ -147,8 +147,7 @@ def auto_mitral_plane(mesh: Mesh, removed, pv_centroids, *, mv_near=None,
         raise OptionError(f"fraction={fraction}; expected 0 < fraction < 1")
     V, F = mesh.V, mesh.F
     body = ~np.asarray(removed, dtype=bool)
-    A = face_areas(V, F)[body]
-    c = (V[F[body]].mean(axis=1) * A[:, None]).sum(axis=0) / A.sum()
+    c = area_centroid(V, F[body])
     if mv_near is not None:
         q = np.asarray(mv_near, dtype=np.float64).reshape(-1)
         if q.shape != (3,) or not np.isfinite(q).all():

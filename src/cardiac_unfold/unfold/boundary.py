@@ -128,9 +128,7 @@ def default_start(V: np.ndarray, F: np.ndarray, loop: np.ndarray, *, areas=None)
     """
     c = loop_centroid(V, loop)
     n = rim_plane_normal(V, loop)
-    A = geometry.face_areas(V, F) if areas is None else areas
-    tri_centroids = (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0
-    g = (A[:, None] * tri_centroids).sum(axis=0) / max(A.sum(), np.finfo(float).tiny)
+    g = geometry.area_centroid(V, F, areas)
     d = (g - c) - np.dot(g - c, n) * n
     R = V[loop] - c
     radius = float(np.sqrt((R * R).sum(axis=1).mean()))
