@@ -276,7 +276,9 @@ def edge_connected_components(
     (unlike :func:`connected_face_components`, not through a lone shared vertex); ``-1`` for the
     faces outside ``mask`` (default: all faces), which also do not connect the others.
 
-    ``pairs``: :func:`interior_halfedge_pairs` of ``F`` when already known."""
+    ``pairs``: the half-edge pairs (as from :func:`interior_halfedge_pairs`) through which faces
+    connect; default: every manifold interior edge. Pass them when already known, or a subset to
+    connect only through some edges."""
     m = F.shape[0]
     mask = np.ones(m, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     pf = (interior_halfedge_pairs(F) if pairs is None else pairs) // 3

@@ -56,7 +56,13 @@ from scipy.sparse.csgraph import connected_components
 from cardiac_unfold.errors import LandmarkError, OptionError, require
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import face_areas, vertex_normals
-from cardiac_unfold.mesh.topology import unique_edges
+from cardiac_unfold.mesh.topology import (
+    directed_edges,
+    edge_connected_components,
+    edge_topology,
+    interior_halfedge_pairs,
+    unique_edges,
+)
 
 __all__ = ["OstiumRing", "OstiumFinder", "find_ostium", "ring_profile"]
 
@@ -203,7 +209,10 @@ class OstiumFinder:
         self.mesh = mesh
         self.V = np.asarray(mesh.V)
         self.F = np.asarray(mesh.F)
-        self.E = unique_edges(self.F)
+        topo = edge_topology(self.F)
+        self.E = topo.edges
+        self._pairs = interior_halfedge_pairs(self.F, topo)  # the faces on each interior edge
+        self._pair_edge = directed_edges(self.F)[self._pairs[:, 0]]  # that edge's two vertices
         mean_edge = float(np.linalg.norm(self.V[self.E[:, 0]] - self.V[self.E[:, 1]], axis=1).mean())
         self.step_mm = float(step_mm) if step_mm is not None else max(0.75, 0.5 * mean_edge)
         if not self.step_mm > 0:
@@ -326,18 +335,9 @@ class OstiumFinder:
         if fidx.size < 3:
             return None
         # faces of the section linked through shared crossed edges
-        he = np.stack([F[fidx], np.roll(F[fidx], -1, axis=1)], axis=2).reshape(-1, 2)
-        cr = pos[he[:, 0]] != pos[he[:, 1]]
-        key = np.sort(he[cr], axis=1)
-        owner = np.repeat(np.arange(fidx.size), 3)[cr]
-        _, inv = np.unique(key, axis=0, return_inverse=True)
-        inv = inv.ravel()
-        order = np.argsort(inv, kind="stable")
-        a, b = order[:-1], order[1:]
-        same = inv[a] == inv[b]
-        G = sp.coo_matrix((np.ones(int(same.sum())), (owner[a[same]], owner[b[same]])),
-                          shape=(fidx.size, fidx.size))
-        _, lab = connected_components(G, directed=False)
+        e = self._pair_edge
+        through = self._pairs[pos[e[:, 0]] != pos[e[:, 1]]]
+        lab = edge_connected_components(F, crossed, pairs=through)[fidx]
         # the component of the face nearest the seed vertex
         fc = V[F[fidx]].mean(axis=1)
         target = lab[int(np.argmin(np.linalg.norm(fc - q, axis=1)))]
