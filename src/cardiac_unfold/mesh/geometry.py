@@ -114,3 +114,26 @@ def signed_volume(V: np.ndarray, F: np.ndarray, ref=None) -> float:
     o = V.mean(axis=0) if ref is None else np.asarray(ref, dtype=np.float64)
     a, b, c = (P - o for P in corners(V, F))
     return float(np.einsum("ij,ij->i", a, _cross(b, c)).sum() / 6.0)
+
+
+def loop_centroid(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Centroid of a closed polyline (each edge weighted by its length), ``(3,)`` mm.
+
+    Independent of how densely the loop is sampled, and rigid-motion equivariant; for a planar
+    loop it lies in the loop's plane.
+    """
+    P = V[loop]
+    Q = np.roll(P, -1, axis=0)
+    ln = np.linalg.norm(Q - P, axis=1)
+    if ln.sum() <= 0:
+        return P.mean(axis=0)
+    return ((P + Q) * 0.5 * ln[:, None]).sum(axis=0) / ln.sum()
+
+
+def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None) -> np.ndarray:
+    """Area-weighted centroid of the triangles ``F`` (the surface as a thin shell), ``(3,)`` mm.
+
+    ``areas``: :func:`face_areas` of ``F`` when already known."""
+    A = face_areas(V, F) if areas is None else areas
+    tri_centroids = (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0
+    return (A[:, None] * tri_centroids).sum(axis=0) / max(A.sum(), np.finfo(float).tiny)
