@@ -20,7 +20,7 @@ import time
 import numpy as np
 from scipy.spatial import Delaunay
 
-from cardiac_unfold.mapping.locate import UnfoldMap
+from cardiac_unfold.mapping.locate import SurfaceLocator, UnfoldMap
 
 
 def hemisphere(n_vertices: int, radius_mm: float = 50.0, seed: int = 0):
@@ -66,6 +66,12 @@ def main(argv=None) -> None:
     p.add_argument("--n2d", type=int, default=2_000_000)
     p.add_argument("--offset-mm", type=float, nargs="+", default=[0.1, 1.0])
     p.add_argument("--repeat", type=int, default=2)
+    p.add_argument(
+        "--backend",
+        default="auto",
+        choices=("auto", "bvh", "kdtree"),
+        help="3D search (SurfaceLocator backend); auto = bvh when numba is installed",
+    )
     args = p.parse_args(argv)
 
     rng = np.random.default_rng(12345)
@@ -77,9 +83,11 @@ def main(argv=None) -> None:
     print(f"mesh: {V.shape[0]} vertices, {F.shape[0]} triangles (hemisphere r=50 mm)")
     um = UnfoldMap(V, F, uv)
 
-    _, (t, c) = timed(lambda: um.surface)
+    SurfaceLocator(V[:3], [[0, 1, 2]], backend=args.backend).nearest(V[:2])  # imports, JIT cache
+    loc, (t, c) = timed(lambda: SurfaceLocator(V, F, backend=args.backend))
+    um.__dict__["surface"] = loc  # the cached property of UnfoldMap, with the chosen back end
     print(
-        f"build 3D locator: {t:.3f} s wall, {c:.3f} s CPU"
+        f"build 3D locator ({loc.backend}): {t:.3f} s wall, {c:.3f} s CPU"
         f" ({F.shape[0] / t / 1e6:.2f} M triangles/s)"
     )
     _, (t, c) = timed(lambda: um.planar)
