@@ -28,6 +28,7 @@ def backend(request, monkeypatch):
     if request.param == "bvh" and not HAVE_BVH:
         pytest.skip("numba is not installed (extra 'fast'): no compiled BVH back end")
     monkeypatch.setattr(L, "bvh_available", lambda: request.param == "bvh")
+    monkeypatch.setattr(L, "BVH_MIN_BATCH", 0 if request.param == "bvh" else 10**12)
     return request.param
 
 
@@ -438,7 +439,9 @@ def test_unfold_from_mesh_arrays():
 
 def test_backend_is_the_one_under_test_and_bad_backend(backend):
     V, F = nonuniform_hemisphere()
-    assert SurfaceLocator(V, F).backend == backend
+    loc = SurfaceLocator(V, F)
+    loc.nearest(V[:5])
+    assert loc.used_backend == backend
     with pytest.raises(OptionError, match="unknown locator backend 'octree'"):
         SurfaceLocator(V, F, backend="octree")
 
@@ -457,3 +460,18 @@ def test_backends_agree_on_a_large_batch_far_and_near(backend):
     b = SurfaceLocator(V, F, backend=other).nearest(Q)
     np.testing.assert_allclose(a.distance_mm, b.distance_mm, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(a.point, b.point, rtol=0, atol=1e-9)
+
+
+def test_auto_backend_switches_on_batch_size(monkeypatch):
+    if not HAVE_BVH:
+        pytest.skip("numba is not installed (extra 'fast')")
+    monkeypatch.setattr(L, "bvh_available", lambda: True)
+    monkeypatch.setattr(L, "BVH_MIN_BATCH", 100)
+    V, F = nonuniform_hemisphere()
+    Q = queries_around(V, F, np.random.default_rng(4))
+    loc = SurfaceLocator(V, F)
+    small = loc.nearest(Q[:50])
+    assert loc.used_backend == "kdtree"
+    big = loc.nearest(Q)
+    assert loc.used_backend == "bvh"
+    np.testing.assert_allclose(big.distance_mm[:50], small.distance_mm, rtol=1e-12, atol=1e-14)

@@ -12,7 +12,7 @@ How the 3D search is exact
 --------------------------
 Two back ends give the same answers (the tests run both against brute force):
 
-* ``"bvh"`` (default when numba is installed, extra ``fast``): a bounding-volume hierarchy
+* ``"bvh"`` (numba, extra ``fast``; ``"auto"`` uses it for large batches): a bounding-volume hierarchy
   traversed by compiled code, nearer child first, skipping every box at least as far as the best
   triangle so far (:mod:`cardiac_unfold.mapping._bvh`): exact because every point of a triangle
   lies inside the box of each node above it. About 4× the throughput of the KD-tree search
@@ -81,6 +81,9 @@ _K0 = 8
 _THREADS = min(4, os.cpu_count() or 1)
 #: 3D search back ends: a compiled BVH (numba, extra ``fast``) or cover points + KD-tree (SciPy)
 BACKENDS = ("auto", "bvh", "kdtree")
+#: ``backend="auto"`` uses the BVH for batches of at least this many queries (below, loading
+#: numba, ≈ 0.5 s per process, costs more than the KD-tree search: 0.45 vs 1.4 M points/s)
+BVH_MIN_BATCH = 200_000
 
 
 @functools.lru_cache(maxsize=1)
@@ -466,7 +469,10 @@ class SurfaceLocator:
     V : (n, 3) float64, mm
     F : (m, 3) int64
     backend : {"auto", "bvh", "kdtree"}
-        ``"auto"``: the compiled BVH when numba is installed (extra ``fast``), else the KD-tree.
+        ``"auto"``: the compiled BVH (numba, extra ``fast``) for batches of at least
+        :data:`BVH_MIN_BATCH` queries, the KD-tree for smaller ones (each built on first use and
+        kept); ``"bvh"`` / ``"kdtree"``: always that one. The answers are the same (exact);
+        where two triangles are equally close, ``face`` may name either.
 
     Examples
     --------
@@ -489,20 +495,31 @@ class SurfaceLocator:
         F = as_faces(F, V.shape[0])
         if backend not in BACKENDS:
             raise OptionError(f"unknown locator backend {backend!r}; use one of {', '.join(BACKENDS)}")
-        if backend == "auto":
-            backend = "bvh" if bvh_available() else "kdtree"
-        elif backend == "bvh":
+        if backend == "bvh":
             require("numba", "fast", "the compiled BVH locator")
+        elif backend == "auto" and not bvh_available():
+            backend = "kdtree"
         self.V = V
         self.F = F
         self.backend = backend
+        #: the back end the last :meth:`nearest` call used ("bvh" or "kdtree")
+        self.used_backend: str | None = None
         self._tab = _TriangleTable(V, F)
         if backend == "bvh":
+            self._build_bvh()
+        elif backend == "kdtree":
+            self._build_kdtree()
+
+    def _build_bvh(self):
+        if not hasattr(self, "_bvh"):
             from cardiac_unfold.mapping._bvh import TriangleBVH
 
-            self._bvh = TriangleBVH(V, F, self._tab.cols)
+            self._bvh = TriangleBVH(self.V, self.F, self._tab.cols)
+
+    def _build_kdtree(self):
+        if hasattr(self, "_tree"):
             return
-        cover, owner, own_rad, eps = _cover_points(V, F)
+        cover, owner, own_rad, eps = _cover_points(self.V, self.F)
         self._owner = np.append(owner, 0)  # KD-tree "no neighbour" index maps to a real face
         self._own_rad = np.append(own_rad, np.inf)
         self._n_cover = cover.shape[0]
@@ -535,7 +552,12 @@ class SurfaceLocator:
         v = np.full(k, np.nan)
         w = np.full(k, np.nan)
         d2 = np.full(k, np.inf)
-        if self.backend == "bvh":
+        use = self.backend
+        if use == "auto":  # the BVH only where its start-up (numba, first compile) pays off
+            use = "bvh" if k >= BVH_MIN_BATCH else "kdtree"
+        (self._build_bvh if use == "bvh" else self._build_kdtree)()
+        self.used_backend = use
+        if use == "bvh":
             # a hair above dmax² so that a point exactly at dmax is still found
             best0 = dmax * dmax * (1 + 1e-12) if np.isfinite(dmax) else np.inf
             if k > 4096:  # nearby queries one after another: the tree stays in cache (1.6x)
