@@ -235,24 +235,17 @@ def _nearest(Q, box, tri, P, m, best0, face, vout, wout, d2out, q0, q1):
                     left = 2 * node
                     dl = _box_d2(box, left, qx, qy, qz)
                     dr = _box_d2(box, left + 1, qx, qy, qz)
-                    if dl <= dr:  # push the farther first: the nearer is taken next
-                        if dr < best:
-                            stack[sp] = left + 1
-                            sdist[sp] = dr
-                            sp += 1
-                        if dl < best:
-                            stack[sp] = left
-                            sdist[sp] = dl
-                            sp += 1
-                    else:
-                        if dl < best:
-                            stack[sp] = left
-                            sdist[sp] = dl
-                            sp += 1
-                        if dr < best:
-                            stack[sp] = left + 1
-                            sdist[sp] = dr
-                            sp += 1
+                    near, dn, far, df = left, dl, left + 1, dr
+                    if dr < dl:
+                        near, dn, far, df = left + 1, dr, left, dl
+                    if df < best:  # pushed first: the nearer child is taken next
+                        stack[sp] = far
+                        sdist[sp] = df
+                        sp += 1
+                    if dn < best:
+                        stack[sp] = near
+                        sdist[sp] = dn
+                        sp += 1
             face[qi] = bt
             vout[qi] = bv
             wout[qi] = bw
