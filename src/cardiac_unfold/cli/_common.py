@@ -88,3 +88,74 @@ def check_output(path: str, *, kind: str = "mesh", inputs=()) -> Path:
         if q and Path(q).exists() and p.exists() and p.resolve() == Path(q).resolve():
             raise InputFileError(f"output '{p}' is the input file; inputs are never overwritten")
     return p
+
+
+def _progress_enabled() -> bool:
+    """Stage lines go to stderr only on a terminal (never into pipes, files or tests), unless
+    ``CARDIAC_UNFOLD_PROGRESS`` is ``1`` (always) or ``0`` (never)."""
+    import os
+    import sys
+
+    env = os.environ.get("CARDIAC_UNFOLD_PROGRESS")
+    if env in ("0", "1"):
+        return env == "1"
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+class stage:
+    """Context manager showing a long step on stderr: a live ``label … 3.5 s`` line while it runs
+    (after half a second: quick steps print nothing) and ``label: 7.2 s`` when it is done.
+
+    Only on a terminal (see :func:`_progress_enabled`), so that a failing command still prints
+    exactly one line, its ``error:``, wherever its stderr is captured.
+
+    >>> with stage("unfolding 989,759 vertices"):
+    ...     pass
+    """
+
+    DELAY_S = 0.5
+    TICK_S = 0.25
+
+    def __init__(self, label: str):
+        self.label = label
+        self.on = _progress_enabled()
+
+    def __enter__(self):
+        import threading
+        import time
+
+        self.t0 = time.perf_counter()
+        if self.on:
+            self._stop = threading.Event()
+            self._shown = False
+            self._thread = threading.Thread(target=self._tick, daemon=True)
+            self._thread.start()
+        return self
+
+    def _tick(self) -> None:
+        import sys
+        import time
+
+        if self._stop.wait(self.DELAY_S):
+            return
+        while not self._stop.is_set():
+            sys.stderr.write(f"\r{self.label} … {time.perf_counter() - self.t0:.1f} s")
+            sys.stderr.flush()
+            self._shown = True
+            self._stop.wait(self.TICK_S)
+
+    def __exit__(self, exc_type, exc, tb):
+        import sys
+        import time
+
+        if not self.on:
+            return False
+        self._stop.set()
+        self._thread.join()
+        dt = time.perf_counter() - self.t0
+        if exc_type is None and dt >= self.DELAY_S:
+            sys.stderr.write(f"\r{self.label}: {dt:.1f} s\033[K\n")
+        elif self._shown:
+            sys.stderr.write("\r\033[K")  # leave the terminal clean for the error line
+        sys.stderr.flush()
+        return False

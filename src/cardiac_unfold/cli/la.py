@@ -12,6 +12,7 @@ from cardiac_unfold.cli._common import (
     formatter,
     load,
     parse_xyz,
+    stage,
     write_json,
 )
 from cardiac_unfold.mesh import write_mesh
@@ -195,10 +196,12 @@ def run(args) -> int:
     start = parse_xyz(args.start, what="--start") if args.start is not None else None
     mv_near = parse_xyz(args.mv_near, what="--mv-near") if args.mv_near is not None else None
     args.input = args.mesh
-    mesh = load_surface(args) if is_volume_path(args.mesh) else load(args.mesh, args.units)
+    with stage(f"reading {Path(args.mesh).name}"):
+        mesh = load_surface(args) if is_volume_path(args.mesh) else load(args.mesh, args.units)
     opened = None
     if _needs_opening(args, mesh):
-        opened = open_from_args(args, mesh)
+        with stage("opening the LA at its veins and the MV"):
+            opened = open_from_args(args, mesh)
         print(f"opened {args.mesh}: {len(opened.info)} loops")
         print_loops(opened)
         mesh = opened.mesh
@@ -219,9 +222,11 @@ def run(args) -> int:
             from cardiac_unfold.errors import OptionError
 
             raise OptionError("--layout standard chooses the start itself; drop --start")
-        res, layout = unfold_la_standard(mesh, **kw)
+        with stage(f"unfolding {mesh.n_vertices:,} vertices"):
+            res, layout = unfold_la_standard(mesh, **kw)
     else:
-        res = unfold_la(mesh, start_xyz=start, **kw)
+        with stage(f"unfolding {mesh.n_vertices:,} vertices"):
+            res = unfold_la(mesh, start_xyz=start, **kw)
     result_mesh = res.mesh
     if opened is not None and "input_source_id" in result_mesh.point_data:
         # the contract: source_id indexes the file the user gave (the closed LA), not the opened one
@@ -236,9 +241,10 @@ def run(args) -> int:
             f"--color {args.color}: no such point array; the mesh has"
             f" {', '.join(result_mesh.point_data) or 'none'}"
         )
-    write_mesh(result_mesh, out)
-    if flat is not None:
-        write_mesh(res.flat_mesh(), flat)
+    with stage(f"writing {out.name}"):
+        write_mesh(result_mesh, out)
+        if flat is not None:
+            write_mesh(res.flat_mesh(), flat)
     if js is not None:
         d = {
             "input": str(Path(args.mesh)),
@@ -256,18 +262,19 @@ def run(args) -> int:
         from cardiac_unfold.render.maps import plot_map
 
         values = result_mesh.point_data[args.color] if args.color else None
-        plot_map(
-            res.uv,
-            res.F,
-            png,
-            values=values,
-            loops=[res.rim, *[h.vertices for h in res.holes]],
-            loop_names=["", *[n or "" for n in names]],
-            title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
-            f" {args.view} view{', standard layout' if layout else ''}"
-            f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
-            colorbar_label=args.color or "",
-        )
+        with stage(f"drawing {png.name}"):
+            plot_map(
+                res.uv,
+                res.F,
+                png,
+                values=values,
+                loops=[res.rim, *[h.vertices for h in res.holes]],
+                loop_names=["", *[n or "" for n in names]],
+                title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
+                f" {args.view} view{', standard layout' if layout else ''}"
+                f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
+                colorbar_label=args.color or "",
+            )
     holes = (
         ", ".join(
             f"{(n + ' ') if n else ''}{h.perimeter_mm:.1f} mm"

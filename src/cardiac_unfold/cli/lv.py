@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from cardiac_unfold.cli._common import add_units, check_output, formatter, load, write_json
+from cardiac_unfold.cli._common import add_units, check_output, formatter, load, stage, write_json
 from cardiac_unfold.errors import OptionError
 from cardiac_unfold.mesh import write_mesh
 from cardiac_unfold.unfold.aha import DEFAULT_APEX_CAP
@@ -187,17 +189,19 @@ def run(args) -> int:
         check_output(args.png, kind="png")
     if args.json:
         check_output(args.json, kind="json")
-    lv, rv = _inputs(args)
+    with stage(f"reading {Path(args.mesh).name}"):
+        lv, rv = _inputs(args)
     values = _color_values(lv, args.color) if args.color else None
-    res = bullseye(
-        lv,
-        rv,
-        segments=args.segments,
-        radius=args.radius,
-        n_sections=args.sections,
-        apex_cap=args.apex_cap,
-        max_rv_gap_mm=args.max_rv_gap,
-    )
+    with stage(f"bull's-eye of {lv.n_vertices:,} LV vertices"):
+        res = bullseye(
+            lv,
+            rv,
+            segments=args.segments,
+            radius=args.radius,
+            n_sections=args.sections,
+            apex_cap=args.apex_cap,
+            max_rv_gap_mm=args.max_rv_gap,
+        )
     write_mesh(res.mesh, args.output)
     if args.png:
         from cardiac_unfold.render.bullseye import plot_bullseye

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cardiac_unfold.cli._common import add_units, formatter, load, parse_xyz
+from cardiac_unfold.cli._common import add_units, formatter, load, parse_xyz, stage
 from cardiac_unfold.errors import InputFileError, OptionError
 
 HELP = """\
@@ -147,21 +147,24 @@ def run(args) -> int:
         raise OptionError("--left-dir and --superior-dir go together; pass both or neither")
     ostia = reg.read_ostia_json(args.ostia) if args.ostia else None
     marks = read_landmarks_csv(args.landmarks) if args.landmarks else None
-    mesh = load(args.unfold, args.units)
-    rep = metrics_report(
-        mesh,
-        landmarks=marks,
-        ostia=ostia,
-        left_dir=left,
-        superior_dir=sup,
-        ring_mm=args.ring_mm,
-        ring_points=args.ring_points,
-        region_landmarks=args.region_landmarks,
-        method=args.geodesic,
-    )
-    files = write_report(
-        rep, out, title=args.title or src.stem, figures=not args.no_figures, source=str(src)
-    )
+    with stage(f"reading {src.name}"):
+        mesh = load(args.unfold, args.units)
+    with stage(f"measuring the map ({mesh.n_vertices:,} vertices, geodesics)"):
+        rep = metrics_report(
+            mesh,
+            landmarks=marks,
+            ostia=ostia,
+            left_dir=left,
+            superior_dir=sup,
+            ring_mm=args.ring_mm,
+            ring_points=args.ring_points,
+            region_landmarks=args.region_landmarks,
+            method=args.geodesic,
+        )
+    with stage(f"writing the report to {out}"):
+        files = write_report(
+            rep, out, title=args.title or src.stem, figures=not args.no_figures, source=str(src)
+        )
     d = rep.distortion.summary()
     er = d["edge_ratio"]
     print(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 from cardiac_unfold.cli._common import (
     add_units,
@@ -10,6 +11,7 @@ from cardiac_unfold.cli._common import (
     formatter,
     load,
     parse_xyz,
+    stage,
     write_json,
 )
 from cardiac_unfold.errors import OptionError
@@ -150,8 +152,10 @@ def run(args) -> int:
     out = check_output(args.output, inputs=[args.input])
     if args.json:
         check_output(args.json, kind="json")
-    mesh = load_surface(args)
-    op = open_from_args(args, mesh, fill_holes_below_mm=args.fill_holes_below)
+    with stage(f"reading {Path(args.input).name}"):
+        mesh = load_surface(args)
+    with stage("opening the LA at its veins and the MV"):
+        op = open_from_args(args, mesh, fill_holes_below_mm=args.fill_holes_below)
     write_mesh(op.mesh, out)
     print(f"wrote {out}: {op.mesh.n_vertices} vertices, {op.mesh.n_faces} triangles,"
           f" {len(op.info)} loops")
