@@ -11,6 +11,9 @@ it for both columns (u, v) with
   as a user ordering (``iparm(5) = 1``), which measures the symbolic part alone, i.e. the floor of
   any faster ordering;
 * SuperLU (SciPy, ``MMD_AT_PLUS_A``);
+* CHOLMOD (scikit-sparse, supernodal Cholesky, AMD and METIS-free default ordering), for the
+  symmetric (λ = 1) system, if installed (``apt-get install libsuitesparse-dev``, ``pip install
+  scikit-sparse``);
 * pyamg (ruge_stuben and smoothed aggregation, CG for λ = 1, BiCGStab otherwise), if installed;
 * AMGCL (``pyamgcl``, OpenMP), if installed (it builds from source and needs Boost headers:
   ``apt-get install libboost-dev``, ``pip install pybind11 wheel``, ``pip install
@@ -101,6 +104,22 @@ def superlu(A, b):
     return {"superlu (MMD_AT_PLUS_A)": ({"factorization": t1 - t0, "solve": t2 - t1}, _res(A, X, b))}
 
 
+def cholmod_rows(A, b, spd):
+    if not spd:
+        return {}
+    try:
+        from sksparse.cholmod import cholesky
+    except ImportError:
+        return {}
+    Ac = A.tocsc()
+    t0 = time.perf_counter()
+    f = cholesky(Ac)
+    t1 = time.perf_counter()
+    X = f(b)
+    t2 = time.perf_counter()
+    return {"cholmod (default ordering)": ({"factorization": t1 - t0, "solve": t2 - t1}, _res(A, X, b))}
+
+
 def pyamg_rows(A, b, spd):
     try:
         import pyamg
@@ -145,7 +164,7 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--vertices", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--lam", type=float, default=1.0)
-    ap.add_argument("--skip", nargs="*", default=[], help="superlu, pyamg, amgcl")
+    ap.add_argument("--skip", nargs="*", default=[], help="superlu, cholmod, pyamg, amgcl")
     args = ap.parse_args(argv)
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} {os.cpu_count()} cores, λ = {args.lam:g}")
     for nv in args.vertices:
@@ -154,6 +173,8 @@ def main(argv=None) -> int:
         rows = pardiso(A, b, spd)
         if "superlu" not in args.skip:
             rows |= superlu(A, b)
+        if "cholmod" not in args.skip:
+            rows |= cholmod_rows(A, b, spd)
         if "pyamg" not in args.skip:
             rows |= pyamg_rows(A, b, spd)
         if "amgcl" not in args.skip:
