@@ -55,3 +55,17 @@ def test_la_command_reports_its_stages(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     for label in ("reading la.vtp:", "unfolding ", "writing out.vtp:"):
         assert label in err
+
+
+def test_output_printed_during_a_step_clears_the_live_line_first(capsys, monkeypatch):
+    monkeypatch.setenv("CARDIAC_UNFOLD_PROGRESS", "1")
+    monkeypatch.setattr(stage, "DELAY_S", 0.01)
+    monkeypatch.setattr(stage, "TICK_S", 0.01)
+    with stage("reading a volume"):
+        time.sleep(0.1)
+        print("contoured it")
+        time.sleep(0.05)
+    out, err = capsys.readouterr()
+    assert out == "contoured it\n"
+    # the live line was cleared before the print and drawn again after it
+    assert "\r\033[K" in err and err.rsplit("\r", 1)[-1].startswith("reading a volume: ")

@@ -475,3 +475,11 @@ def test_auto_backend_switches_on_batch_size(monkeypatch):
     big = loc.nearest(Q)
     assert loc.used_backend == "bvh"
     np.testing.assert_allclose(big.distance_mm[:50], small.distance_mm, rtol=1e-12, atol=1e-14)
+
+
+def test_max_distance_zero_finds_points_exactly_on_the_surface():
+    # both back ends (the fixture): a vertex and a point inside the triangle are at distance 0
+    V = np.array([[0.0, 0, 0], [10, 0, 0], [0, 10, 0]])
+    hit = SurfaceLocator(V, [[0, 1, 2]]).nearest([[0.0, 0, 0], [2.0, 3.0, 0.0], [2.0, 3.0, 1e-3]], max_distance_mm=0)
+    assert hit.face.tolist() == [0, 0, -1]
+    assert hit.distance_mm[:2].tolist() == [0.0, 0.0]

@@ -178,3 +178,28 @@ def test_point_set_is_not_a_mesh(shared_data):
     p = shared_data("sum_tobon_gomez/data/lat/mock_latseeds.vtp")
     with pytest.raises(InputFileError, match="no polygons"):
         read_mesh(p)
+
+
+@pytest.mark.parametrize("suffix", [".VTP", ".Vtu"])
+def test_upper_case_suffixes_write_the_right_format(tmp_path, suffix):
+    m = _mesh()
+    back = read_mesh(write_mesh(m, tmp_path / f"m{suffix}"))
+    np.testing.assert_array_equal(back.V, m.V)
+    np.testing.assert_array_equal(back.point_data["uv"], m.point_data["uv"])
+
+
+def test_vtk_write_failure_is_one_clear_error_and_no_file(tmp_path, monkeypatch, capfd):
+    import vtk
+
+    class FullDisk(vtk.vtkXMLPolyDataWriter):  # Write fails as on a full disk (errno 28)
+        def Write(self):
+            return 0
+
+        def GetErrorCode(self):
+            return 28
+
+    monkeypatch.setattr(vtk, "vtkXMLPolyDataWriter", FullDisk)
+    with pytest.raises(InputFileError, match=r"cannot write .*out\.vtp: No space left on device"):
+        write_mesh(_mesh(), tmp_path / "out.vtp")
+    assert list(tmp_path.iterdir()) == []  # no output, no temporary left behind
+    assert capfd.readouterr().err == ""  # VTK's own messages are not printed

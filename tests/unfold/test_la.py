@@ -450,3 +450,41 @@ def test_bad_storage_and_missing_pardiso(monkeypatch):
     monkeypatch.setattr(solvers, "_pypardiso", missing)
     with pytest.raises(MissingDependencyError, match="fast"):
         solvers.solve(A, b, symmetric=True, solver="pardiso")
+
+
+@pytest.mark.parametrize("method", ["desbrun", "tutte"])
+def test_symmetric_assembly_equals_the_full_one_even_with_repeated_indices(method):
+    # The symmetric (upper-triangle) assembly keeps one entry per triangle edge; it must give the
+    # same system as the full six-entry assembly, also when fixed vertices are unsorted, a triangle
+    # has two or three fixed vertices, and a triangle repeats an index (w (u_i - u_i) adds nothing).
+    m = phantoms.la(closed=False, edge_mm=3.0).mesh
+    # (cotangent weights of a repeated-index triangle are clipped at 1e8, and the full assembly's
+    # +1e8 - 1e8 on the diagonal loses digits: that case is checked with Tutte's weights only)
+    V, F = m.V, (np.r_[m.F, [[4, 4, 5]]] if method == "tutte" else m.F)
+    rng = np.random.default_rng(0)
+    fixed = rng.permutation(m.n_vertices)[: m.n_vertices // 3]
+    fuv = rng.normal(size=(fixed.size, 2))
+    w, spd = la_mod._directed_weights(V, F, 1.0, method)
+    assert spd
+    Au, bu, fu = la_mod._assemble(m.n_vertices, F, w, fixed, fuv, upper=True)
+    Af, bf, ff = la_mod._assemble(m.n_vertices, F, w, fixed, fuv, upper=False)
+    np.testing.assert_array_equal(fu, ff)
+    full_from_upper = (Au + Au.T).toarray() - np.diag(Au.diagonal())
+    # the two assemblies add the same numbers in another order: rounding only (entries ~1-10)
+    np.testing.assert_allclose(full_from_upper, Af.toarray(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(bu, bf, rtol=0, atol=1e-12)
+
+
+def test_a_piece_touching_at_one_vertex_is_reported_as_such():
+    # a disc plus a separate closed tetrahedron glued at one vertex: Euler characteristic gives a
+    # negative "genus"; the message must not talk about handles
+    P, F, _, _ = _annulus(1, n_inner=100, hole=False)
+    V = np.c_[P, np.zeros(len(P))]
+    n = V.shape[0]
+    tip = int(F[0, 0])
+    T = np.array([[0, 0, 5.0], [1, 0, 5], [0, 1, 5]]) + V[tip]
+    V2 = np.r_[V, T]
+    a, b, c = n, n + 1, n + 2
+    tet = np.array([[tip, b, a], [tip, c, b], [tip, a, c], [a, b, c]])
+    with pytest.raises(TopologyError, match="touches the rest at a single vertex"):
+        unfold_la(Mesh(V2, np.r_[F, tet]), boundary="disc")

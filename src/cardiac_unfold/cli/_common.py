@@ -107,7 +107,8 @@ class stage:
     (after half a second: quick steps print nothing) and ``label: 7.2 s`` when it is done.
 
     Only on a terminal (see :func:`_progress_enabled`), so that a failing command still prints
-    exactly one line, its ``error:``, wherever its stderr is captured.
+    exactly one line, its ``error:``, wherever its stderr is captured. Lines the step prints to
+    stdout meanwhile first clear the live line, which is redrawn at the next tick.
 
     >>> with stage("unfolding 989,759 vertices"):
     ...     pass
@@ -121,16 +122,29 @@ class stage:
         self.on = _progress_enabled()
 
     def __enter__(self):
+        import sys
         import threading
         import time
 
         self.t0 = time.perf_counter()
         if self.on:
+            self._lock = threading.Lock()
             self._stop = threading.Event()
             self._shown = False
+            self._stdout = sys.stdout
+            sys.stdout = _ClearingStream(self, self._stdout)
             self._thread = threading.Thread(target=self._tick, daemon=True)
             self._thread.start()
         return self
+
+    def _clear(self) -> None:
+        """Erase the live line (caller holds the lock)."""
+        import sys
+
+        if self._shown:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+            self._shown = False
 
     def _tick(self) -> None:
         import sys
@@ -139,9 +153,10 @@ class stage:
         if self._stop.wait(self.DELAY_S):
             return
         while not self._stop.is_set():
-            sys.stderr.write(f"\r{self.label} … {time.perf_counter() - self.t0:.1f} s")
-            sys.stderr.flush()
-            self._shown = True
+            with self._lock:
+                sys.stderr.write(f"\r{self.label} … {time.perf_counter() - self.t0:.1f} s")
+                sys.stderr.flush()
+                self._shown = True
             self._stop.wait(self.TICK_S)
 
     def __exit__(self, exc_type, exc, tb):
@@ -152,10 +167,30 @@ class stage:
             return False
         self._stop.set()
         self._thread.join()
+        sys.stdout = self._stdout
         dt = time.perf_counter() - self.t0
-        if exc_type is None and dt >= self.DELAY_S:
-            sys.stderr.write(f"\r{self.label}: {dt:.1f} s\033[K\n")
-        elif self._shown:
-            sys.stderr.write("\r\033[K")  # leave the terminal clean for the error line
-        sys.stderr.flush()
+        with self._lock:
+            if exc_type is None and dt >= self.DELAY_S:
+                sys.stderr.write(f"\r{self.label}: {dt:.1f} s\033[K\n")
+                sys.stderr.flush()
+            else:
+                self._clear()  # leave the terminal clean for the error line
         return False
+
+
+class _ClearingStream:
+    """stdout while a :class:`stage` runs: clears the live line before each write."""
+
+    def __init__(self, owner: stage, stream):
+        self._owner = owner
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        with self._owner._lock:
+            self._owner._clear()
+            n = self._stream.write(text)
+            self._stream.flush()
+        return n
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)

@@ -558,8 +558,9 @@ class SurfaceLocator:
         (self._build_bvh if use == "bvh" else self._build_kdtree)()
         self.used_backend = use
         if use == "bvh":
-            # a hair above dmax² so that a point exactly at dmax is still found
-            best0 = dmax * dmax * (1 + 1e-12) if np.isfinite(dmax) else np.inf
+            # a hair above dmax² (one ulp at least: dmax = 0 must still find points on the
+            # surface) so that a point exactly at dmax is found; the bound below decides
+            best0 = float(np.nextafter(dmax * dmax * (1 + 1e-12), np.inf)) if np.isfinite(dmax) else np.inf
             if k > 4096:  # nearby queries one after another: the tree stays in cache (1.6x)
                 order = _spatial_order(Q)
                 fs, vs, ws, ds = self._bvh.nearest(np.take(Q, order, axis=0), best0)

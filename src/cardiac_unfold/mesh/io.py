@@ -9,6 +9,7 @@ Every point and cell array is kept; multi-component arrays are written to PLY as
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import tempfile
@@ -118,7 +119,6 @@ def _vtk_read_quietly(path: Path):
 
     Returns the wrapped dataset and the text VTK reported (errors included)."""
     import pyvista as pv
-    from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutputWindow
     from vtkmodules.vtkIOGeometry import vtkSTLReader
     from vtkmodules.vtkIOLegacy import vtkGenericDataObjectReader
     from vtkmodules.vtkIOXML import vtkXMLPolyDataReader, vtkXMLUnstructuredGridReader
@@ -129,11 +129,7 @@ def _vtk_read_quietly(path: Path):
         ".vtk": vtkGenericDataObjectReader,
         ".stl": vtkSTLReader,
     }[_suffix(path)]()
-    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
-    previous = vtkOutputWindow.GetInstance()
-    sink = vtkStringOutputWindow()
-    vtkOutputWindow.SetInstance(sink)
-    try:
+    with _vtk_quiet() as sink:
         reader.SetFileName(str(path))
         if hasattr(reader, "ReadAllScalarsOn"):
             reader.ReadAllScalarsOn()
@@ -141,10 +137,24 @@ def _vtk_read_quietly(path: Path):
             reader.ReadAllFieldsOn()
         reader.Update()
         out = reader.GetOutputDataObject(0)
-    finally:
-        vtkOutputWindow.SetInstance(previous)
     text = sink.GetOutput() or ""
     return (pv.wrap(out) if out is not None else None), text
+
+
+@contextlib.contextmanager
+def _vtk_quiet():
+    """VTK's console output (errors, warnings, its logger) goes to a string sink, not stderr, so
+    that a failure becomes one ``error:`` line of ours. Yields the sink (``GetOutput()``)."""
+    from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutputWindow
+
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    previous = vtkOutputWindow.GetInstance()
+    sink = vtkStringOutputWindow()
+    vtkOutputWindow.SetInstance(sink)
+    try:
+        yield sink
+    finally:
+        vtkOutputWindow.SetInstance(previous)
 
 
 def _read_vtk(path: Path) -> Mesh:
@@ -598,29 +608,36 @@ def write_mesh(mesh: Mesh, path, *, overwrite: bool = True) -> Path:
             if suffix == ".stl":
                 data.clear_data()
             if suffix in (".vtp", ".vtu"):
-                _write_vtk_xml(data, tmp)
+                _write_vtk_xml(data, tmp, suffix)
             else:
-                data.save(str(tmp), binary=True)
+                with _vtk_quiet():
+                    data.save(str(tmp), binary=True)
 
     return write_atomic(path, writer)
 
 
-def _write_vtk_xml(data, path: Path) -> None:
-    """VTK XML (.vtp/.vtu) with raw appended data compressed by zlib at level 1: readable by
-    every VTK/ParaView/meshio, and measured on a 390k-vertex unfold 2.2× faster to write than
-    pyvista's default (base64-encoded) output and 25 % smaller (0.59 s, 16 MB vs 1.32 s, 21 MB).
-    LZ4 would write in 0.08 s but older readers (meshio) do not know it."""
+def _write_vtk_xml(data, path: Path, suffix: str) -> None:
+    """VTK XML (``suffix`` ".vtp" or ".vtu") with raw appended data compressed by zlib at level 1:
+    readable by VTK, ParaView and pyvista (and meshio for .vtu), and measured on a 390k-vertex
+    unfold 2.2× faster to write than pyvista's default (base64-encoded) output and 25 % smaller
+    (0.59 s, 16 MB vs 1.32 s, 21 MB). LZ4 would write in 0.08 s but fewer readers know it.
+    A failure (e.g. a full disk) raises ``OSError`` with VTK's reason."""
     import vtk
 
-    w = vtk.vtkXMLPolyDataWriter() if path.suffix == ".vtp" else vtk.vtkXMLUnstructuredGridWriter()
+    w = vtk.vtkXMLPolyDataWriter() if suffix == ".vtp" else vtk.vtkXMLUnstructuredGridWriter()
     w.SetFileName(str(path))
     w.SetInputData(data)
     w.SetDataModeToAppended()
     w.EncodeAppendedDataOff()
     w.SetCompressorTypeToZLib()
     w.SetCompressionLevel(1)
-    if w.Write() != 1:
-        raise InputFileError(f"{path}: VTK could not write the file")
+    with _vtk_quiet() as sink:
+        ok = w.Write() == 1
+    if not ok or w.GetErrorCode():
+        code = int(w.GetErrorCode())
+        reason = os.strerror(code) if 0 < code < 256 else vtk.vtkErrorCode.GetStringFromErrorCode(code)
+        detail = (sink.GetOutput() or "").strip().splitlines()
+        raise OSError(code or 5, reason or (detail[-1] if detail else "VTK could not write the file"))
 
 
 def write_atomic(path, writer) -> Path:

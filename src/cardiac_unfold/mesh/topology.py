@@ -92,7 +92,9 @@ def oriented_boundary(F: np.ndarray, n_vertices: int | None = None) -> np.ndarra
     F = np.asarray(F)
     if F.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    n = np.int64(int(n_vertices if n_vertices is not None else F.max() + 1))
+    n = np.int64(int(n_vertices) if n_vertices is not None else int(F.max()) + 1)
+    if n > 2**31:  # 2 (n² − 1) + 1 must fit in int64
+        raise TopologyError(f"{int(n)} vertices: meshes above 2^31 vertices are not supported")
     i = F.ravel().astype(np.int64)
     j = F[:, [1, 2, 0]].ravel().astype(np.int64)
     rev = i > j
@@ -130,18 +132,24 @@ def boundary_loops(
         A boundary vertex has more than one outgoing boundary edge (non-manifold "bowtie" vertex) or
         the boundary edges are inconsistently oriented.
     """
-    n = int(n_vertices if n_vertices is not None else (F.max() + 1 if F.size else 0))
+    n = int(n_vertices) if n_vertices is not None else (int(F.max()) + 1 if F.size else 0)
     bh = oriented_boundary(F, n) if halfedges is None else np.asarray(halfedges)
-    if bh is None:  # non-manifold or inconsistently oriented: the general path says which
+    proven = bh is not None  # edge-manifold and consistently oriented
+    if not proven:  # the general path: boundary edges are those with one triangle
         bh = boundary_halfedges(F)
     if bh.size == 0:
         return []
     out_count = np.bincount(bh[:, 0], minlength=n)
     if out_count.max() > 1:
         bad = np.flatnonzero(out_count > 1)
+        why = (
+            "non-manifold vertices"
+            if proven
+            else "non-manifold vertices, or triangles there oriented against their neighbours"
+        )
         raise TopologyError(
-            f"{bad.size} boundary vertices are shared by two boundary loops (non-manifold vertices,"
-            f" first: {bad[:5].tolist()}); repair the mesh (e.g. split or remove those vertices)"
+            f"{bad.size} boundary vertices have two outgoing boundary edges ({why}, first:"
+            f" {bad[:5].tolist()}); repair the mesh (cardiac-unfold info shows the defects)"
         )
     in_count = np.bincount(bh[:, 1], minlength=n)
     if not np.array_equal(out_count > 0, in_count > 0):

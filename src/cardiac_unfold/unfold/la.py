@@ -291,8 +291,9 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     renumbered free first (0 … n_free − 1, in their order) and fixed last, so that one gather of
     the triangles gives every entry's row and column, the diagonal is a ``bincount`` whose tail
     (the fixed rows) is dropped, and one COO→CSR conversion sums the two triangles of each edge.
-    ``upper``: ``w`` is symmetric (``w_ij = w_ji`` within each triangle); only the three entries
-    (i < j) of each triangle are used and only the upper triangle with the diagonal is stored
+    ``upper``: ``w`` is symmetric (``w_ij = w_ji`` within each triangle); only one entry per
+    triangle edge is used (blocks 0–2, stored at (min, max)) and only the upper triangle with the
+    diagonal is stored
     (what a Cholesky factorization reads; half the assembly). Returns ``A`` (CSR), ``b``
     (n_free, 2) and the free vertices.
     """
@@ -311,6 +312,10 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     r = PF[:, weights._ROW[:k]].T.ravel()
     c = PF[:, weights._COL[:k]].T.ravel()
     wk = w[: k * m]
+    if upper:
+        self_pair = r == c  # a triangle with a repeated index: w (u_i − u_i) = 0 contributes nothing
+        if self_pair.any():
+            wk = np.where(self_pair, 0.0, wk)
     diag = np.bincount(r, wk, minlength=n)[:nf]
     if upper:
         diag += np.bincount(c, wk, minlength=n)[:nf]
@@ -635,11 +640,17 @@ def unfold_la(
     n_boundary_edges = int(sum(lp.size for lp in loops))
     chi = n - (3 * out.n_faces + n_boundary_edges) // 2 + out.n_faces
     genus = (2 - len(loops) - chi) / 2
-    if genus != 0:
+    if genus != 0 and genus == int(genus) and genus > 0:
         raise TopologyError(
             f"the surface has {genus:g} handle(s) (Euler characteristic {chi} with {len(loops)}"
             " boundary loops): it is not a disc with holes and cannot be flattened; remove the"
             " tunnel(s) (e.g. a vein bridging another) and try again"
+        )
+    if genus != 0:
+        raise TopologyError(
+            f"the surface is not one disc with holes (Euler characteristic {chi} with"
+            f" {len(loops)} boundary loops): a piece touches the rest at a single vertex or is"
+            " closed; run cardiac-unfold info on the mesh and repair it"
         )
     perim = np.array([topology.loop_length(V, lp) for lp in loops])
     areas3 = 0.5 * twice_area
