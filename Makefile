@@ -28,6 +28,8 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[all,test,bench]"
 	$(BIN)/python benchmarks/bench_la_unfold.py
+	$(BIN)/python benchmarks/bench_locate.py --offset-mm 0 0.1 1
+	$(BIN)/python benchmarks/bench_solvers.py --vertices 100000 1000000 --lam 1
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info .pytest_cache .ruff_cache
