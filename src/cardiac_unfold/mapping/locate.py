@@ -15,7 +15,7 @@ Two back ends give the same answers (the tests run both against brute force):
 * ``"bvh"`` (numba, extra ``fast``; ``"auto"`` uses it for large batches): a bounding-volume hierarchy
   traversed by compiled code, nearer child first, skipping every box at least as far as the best
   triangle so far (:mod:`cardiac_unfold.mapping._bvh`): exact because every point of a triangle
-  lies inside the box of each node above it. About 4× the throughput of the KD-tree search
+  lies inside the box of each node above it. About 3× the throughput of the KD-tree search
   (``benchmarks/README.md``).
 * ``"kdtree"`` (always available, SciPy only), as follows.
 
