@@ -48,3 +48,20 @@ def test_small_close_holes_get_their_names_apart():
     pos = label_positions(C, np.array([1.0, 1.0, 30.0]), 100.0)
     np.testing.assert_array_equal(pos[2], C[2])  # large: at its centre
     assert np.linalg.norm(pos[0] - pos[1]) >= 0.065 * 100.0 - 1e-9
+
+
+def test_large_uncoloured_maps_are_filled_not_wireframed(unfold, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from cardiac_unfold.render import maps
+
+    fig, ax = plt.subplots()
+    try:
+        draw_map(ax, unfold.uv, unfold.F)
+        assert len(ax.collections) == 0 and len(ax.lines) >= 1  # wireframe: lines only
+        monkeypatch.setattr(maps, "WIREFRAME_MAX_TRIANGLES", 10)
+        ax.clear()
+        draw_map(ax, unfold.uv, unfold.F)
+        assert len(ax.collections) == 1  # one filled triangulation
+    finally:
+        plt.close(fig)

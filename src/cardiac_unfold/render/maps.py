@@ -16,6 +16,11 @@ from cardiac_unfold.anatomy import LASC_NAMES
 from cardiac_unfold.errors import require
 
 
+#: above this many triangles an uncoloured map is filled instead of drawn as a wireframe (at the
+#: figure's resolution the edges of a 100k-triangle map are a grey moiré, and slow to draw)
+WIREFRAME_MAX_TRIANGLES = 30_000
+
+
 def draw_map(
     ax,
     uv,
@@ -34,7 +39,7 @@ def draw_map(
     """Draw per-vertex (Gouraud) or per-triangle (flat) values on the map into ``ax``.
 
     Returns the matplotlib mappable (None when ``values`` is None: the triangulation is drawn in
-    light grey). Non-finite per-vertex values are shown as the median. Loops are outlined in black
+    light grey, or, above :data:`WIREFRAME_MAX_TRIANGLES`, the map filled in light grey). Non-finite per-vertex values are shown as the median. Loops are outlined in black
     (``loop_width`` points) and named (``label_size`` points) at their 2D centroid, small holes
     beside it with a leader line (:func:`label_positions`).
     """
@@ -44,8 +49,12 @@ def draw_map(
     F = np.asarray(F)
     tri = mtri.Triangulation(uv[:, 0], uv[:, 1], F)
     pc = None
-    if values is None:
+    if values is None and F.shape[0] <= WIREFRAME_MAX_TRIANGLES:
         ax.triplot(tri, color="0.7", lw=0.2)
+    elif values is None:  # edges finer than the pixels only draw a moiré: fill the map instead
+        from matplotlib.colors import ListedColormap
+
+        ax.tripcolor(tri, facecolors=np.zeros(F.shape[0]), cmap=ListedColormap(["0.85"]))
     else:
         values = np.asarray(values, dtype=np.float64)
         if values.shape[0] == uv.shape[0] and values.shape[0] != F.shape[0]:
