@@ -15,7 +15,6 @@ import numpy as np
 from cardiac_unfold.anatomy import LASC_NAMES
 from cardiac_unfold.errors import require
 
-
 #: above this many triangles an uncoloured map is filled instead of drawn as a wireframe (at the
 #: figure's resolution the edges of a 100k-triangle map are a grey moiré, and slow to draw)
 WIREFRAME_MAX_TRIANGLES = 30_000
