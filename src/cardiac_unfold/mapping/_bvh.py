@@ -22,6 +22,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from numba import njit
 
+from cardiac_unfold.mesh.geometry import corners
+
 #: triangles per leaf
 LEAF = 4
 #: smallest batch of queries per thread
@@ -52,7 +54,7 @@ class TriangleBVH:
 
     def __init__(self, V: np.ndarray, F: np.ndarray, cols: tuple[np.ndarray, ...]):
         m = F.shape[0]
-        a, b, c = (np.take(V, F[:, k], axis=0) for k in range(3))
+        a, b, c = corners(V, F)
         tlo = np.minimum(np.minimum(a, b), c)
         thi = np.maximum(np.maximum(a, b), c)
         nleaf = max(1, -(-m // LEAF))

@@ -135,5 +135,6 @@ def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None)
 
     ``areas``: :func:`face_areas` of ``F`` when already known."""
     A = face_areas(V, F) if areas is None else areas
-    tri_centroids = (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0
+    a, b, c = corners(V, F)
+    tri_centroids = (a + b + c) / 3.0
     return (A[:, None] * tri_centroids).sum(axis=0) / max(A.sum(), np.finfo(float).tiny)

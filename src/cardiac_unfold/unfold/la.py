@@ -293,9 +293,8 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     (the fixed rows) is dropped, and one COO→CSR conversion sums the two triangles of each edge.
     ``upper``: ``w`` is symmetric (``w_ij = w_ji`` within each triangle); only one entry per
     triangle edge is used (blocks 0–2, stored at (min, max)) and only the upper triangle with the
-    diagonal is stored
-    (what a Cholesky factorization reads; half the assembly). Returns ``A`` (CSR), ``b``
-    (n_free, 2) and the free vertices.
+    diagonal is stored (what a Cholesky factorization reads; half the assembly). Returns ``A``
+    (CSR), ``b`` (n_free, 2) and the free vertices.
     """
     idx = np.int32 if 6 * F.shape[0] + n < 2**31 - 1 else np.int64  # int32: half the traffic
     m = F.shape[0]
