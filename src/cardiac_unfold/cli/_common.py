@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -93,9 +97,6 @@ def check_output(path: str, *, kind: str = "mesh", inputs=()) -> Path:
 def _progress_enabled() -> bool:
     """Stage lines go to stderr only on a terminal (never into pipes, files or tests), unless
     ``CARDIAC_UNFOLD_PROGRESS`` is ``1`` (always) or ``0`` (never)."""
-    import os
-    import sys
-
     env = os.environ.get("CARDIAC_UNFOLD_PROGRESS")
     if env in ("0", "1"):
         return env == "1"
@@ -122,10 +123,6 @@ class stage:
         self.on = _progress_enabled()
 
     def __enter__(self):
-        import sys
-        import threading
-        import time
-
         self.t0 = time.perf_counter()
         if self.on:
             self._lock = threading.Lock()
@@ -139,17 +136,12 @@ class stage:
 
     def _clear(self) -> None:
         """Erase the live line (caller holds the lock)."""
-        import sys
-
         if self._shown:
             sys.stderr.write("\r\033[K")
             sys.stderr.flush()
             self._shown = False
 
     def _tick(self) -> None:
-        import sys
-        import time
-
         if self._stop.wait(self.DELAY_S):
             return
         while not self._stop.is_set():
@@ -160,9 +152,6 @@ class stage:
             self._stop.wait(self.TICK_S)
 
     def __exit__(self, exc_type, exc, tb):
-        import sys
-        import time
-
         if not self.on:
             return False
         self._stop.set()
