@@ -75,22 +75,91 @@ def test_closed_phantom_with_vein_points(closed_la, tmp_path, capsys):
     assert len(inspect_mesh(read_mesh(out)).loops) == 6
 
 
-def test_closed_mesh_without_cut_information_is_a_clear_error(tmp_path, capsys):
-    ph = phantoms.la(closed=True, edge_mm=2.5)
+def test_closed_mesh_without_cut_information_is_opened_zero_click(tmp_path, capsys):
+    ph = phantoms.la(closed=True, edge_mm=2.0)
     bare = ph.mesh.replace(point_data={})
     path = write_mesh(bare, tmp_path / "bare.vtp")
-    assert main(["la", str(path), "-o", str(tmp_path / "u.vtp")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error:") and "--pv NAME:X,Y,Z" in err[0]
+    js = tmp_path / "u.json"
+    rc = main(["la", str(path), "--layout", "standard", f"--mv-plane={_plane_arg(ph.mv)}",
+               "-o", str(tmp_path / "u.vtp"), "--json", str(js)])
+    assert rc == 0, capsys.readouterr().err
+    d = json.loads(js.read_text())
+    loops = {row["name"]: row for row in d["loops"]}
+    assert set(loops) == {"MV", "LSPV", "LIPV", "RSPV", "RIPV", "LAA"}
+    for nm, o in ph.ostia.items():
+        assert loops[nm]["method"].startswith("auto") and 0 < loops[nm]["confidence"] <= 1
+        assert np.linalg.norm(np.subtract(loops[nm]["centroid_mm"], o.center)) < 4.0, nm
+    assert loops["MV"]["method"] == "mv-plane" and d["plausibility"]["ok"]
+    assert d["layout"]["quadrants_ok"] and d["n_flipped"] == 0
 
 
-def test_standard_layout_on_unnamed_open_mesh_is_a_clear_error(tmp_path, capsys):
-    ph = phantoms.la(closed=False, edge_mm=2.5)
+def test_standard_layout_on_unnamed_open_mesh_names_holes_from_geometry(tmp_path, capsys):
+    ph = phantoms.la(closed=False, edge_mm=2.0)
     anon = ph.mesh.replace(point_data={"autolabels": np.full(ph.mesh.n_vertices, 36)})
     path = write_mesh(anon, tmp_path / "open.vtp")
-    assert main(["la", str(path), "--layout", "standard", "-o", str(tmp_path / "u.vtp")]) == 2
+    js = tmp_path / "u.json"
+    rc = main(["la", str(path), "--layout", "standard", "-o", str(tmp_path / "u.vtp"),
+               "--json", str(js)])
+    assert rc == 0, capsys.readouterr().err
+    d = json.loads(js.read_text())
+    # the truth: the open phantom's own 'ostium' names (dropped from the input above)
+    truth = read_mesh(write_mesh(ph.mesh, tmp_path / "named.vtp")).point_data["ostium"]
+    m = read_mesh(tmp_path / "u.vtp")
+    for row in d["loops"][1:]:
+        c = np.asarray(row["centroid_mm"])
+        v = int(np.argmin(np.linalg.norm(ph.mesh.V - c, axis=1) + 1e9 * (truth == 0)))
+        assert row["name"] == {2: "LSPV", 3: "LIPV", 4: "RSPV", 5: "RIPV", 6: "LAA"}[int(truth[v])]
+        assert row["method"] == "geometry" and 0 < row["confidence"] <= 1
+    assert d["layout"]["quadrants_ok"]
+    assert "ostium" not in anon.point_data and m.n_vertices == anon.n_vertices
+
+
+def test_named_mv_rim_is_the_rim_even_when_a_hole_is_longer(tmp_path, capsys):
+    ph = phantoms.la(closed=False, edge_mm=2.0)
+    code = ph.mesh.point_data["ostium"]
+    # shrink the mesh across the MV end so that the MV rim becomes shorter than the LAA loop:
+    # the rim must still be the loop named MV, never "the longest"
+    V = np.array(ph.mesh.V)
+    V[code == 1] = V[code == 1] * 0.3 + 0.7 * V[code == 1].mean(axis=0)
+    path = write_mesh(ph.mesh.replace(V=V), tmp_path / "short_mv.vtp")
+    js = tmp_path / "u.json"
+    assert main(["la", str(path), "-o", str(tmp_path / "u.vtp"), "--json", str(js)]) == 0
+    d = json.loads(js.read_text())
+    rim = d["loops"][0]
+    assert rim["name"] == "MV" and rim["perimeter_mm"] < max(r["perimeter_mm"] for r in d["loops"])
+
+
+@pytest.mark.filterwarnings("always::cardiac_unfold.mesh.io.CardiacUnfoldWarning")
+def test_wrong_names_fail_the_layout_gate(closed_la, tmp_path, capsys):
+    ph, path = closed_la
+    swap = {"LSPV": "LIPV", "LIPV": "LSPV"}  # one side upside down: no frame arranges that
+    pvs = []
+    for name, o in ph.ostia.items():
+        p = o.center + 7.0 * o.normal
+        pvs += ["--pv", f"{swap.get(name, name)}:{p[0]:.4f},{p[1]:.4f},{p[2]:.4f}"]
+    args = ["la", str(path), *pvs, f"--mv-plane={_plane_arg(ph.mv)}", "--layout", "standard",
+            "-o", str(tmp_path / "u.vtp")]
+    assert main(args) == 2
+    e = capsys.readouterr().err.strip().splitlines()
+    assert len(e) == 1 and "quadrants" in e[0] and "--force" in e[0]
+    assert not (tmp_path / "u.vtp").exists()
+    assert main([*args, "--force"]) == 0
+    assert "failed check (--force)" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("always::cardiac_unfold.mesh.io.CardiacUnfoldWarning")
+def test_stray_speck_is_dropped_with_a_warning(tmp_path, capsys):
+    ph = phantoms.la(closed=False, edge_mm=2.5)
+    m = ph.mesh
+    far = m.V.max(axis=0) + 20.0
+    V = np.vstack([m.V, far, far + [1.0, 0, 0], far + [0, 1.0, 0]])
+    n = m.n_vertices
+    speck = m.replace(V=V, F=np.vstack([m.F, [[n, n + 1, n + 2]]]),
+                      point_data={k: np.concatenate([v, v[:3]]) for k, v in m.point_data.items()})
+    path = write_mesh(speck, tmp_path / "speck.vtp")
+    assert main(["la", str(path), "-o", str(tmp_path / "u.vtp")]) == 0
     err = capsys.readouterr().err
-    assert err.startswith("error:") and "four pulmonary veins" in err
+    assert "dropped 1 stray speck of 1 triangle(s)" in err
 
 
 # both real data sets use mirrored (image-like) frames: the standard layout warns that it follows

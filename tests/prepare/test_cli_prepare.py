@@ -105,11 +105,35 @@ def test_open_mesh_says_use_la_directly(tmp_path, capsys):
     assert "already open" in (e := one_error_line(capsys)) and "cardiac-unfold la" in e
 
 
-def test_mesh_without_labels_needs_pv(ph, tmp_path, capsys):
-    p = tmp_path / "plain.vtp"
+def test_mesh_without_labels_is_opened_zero_click(ph, tmp_path, capsys):
+    p, side = tmp_path / "plain.vtp", tmp_path / "plain.json"
     write_mesh(ph.mesh.replace(point_data={}), p)
-    assert main(["prepare", str(p), "-o", str(tmp_path / "x.vtp")]) == 2
-    assert "no 'autolabels'" in (e := one_error_line(capsys)) and "--pv NAME:X,Y,Z" in e
+    rc = main(["prepare", str(p), "-o", str(tmp_path / "x.vtp"), "--mv-plane", _mv(ph),
+               "--json", str(side)])
+    assert rc == 0, capsys.readouterr().err
+    d = json.loads(side.read_text())
+    assert set(d["loops"]) == {"MV", "LSPV", "LIPV", "RSPV", "RIPV", "LAA"}
+    for nm in ("LSPV", "LIPV", "RSPV", "RIPV", "LAA"):
+        assert d["loops"][nm]["method"].startswith("auto")
+        assert 0 < d["loops"][nm]["confidence"] <= 1
+    assert d["plausibility"]["ok"]
+
+
+def test_bad_cut_is_stopped_by_the_gate_unless_forced(ph, tmp_path, capsys):
+    # a LAA "plane" through the middle of the body: a loop far longer than any ostium
+    p = tmp_path / "la.vtp"
+    write_mesh(ph.mesh, p)
+    bad = "--cut=LAA:0,0,2:0.5,-0.6,0.6"
+    args = ["prepare", str(p), "-o", str(tmp_path / "x.vtp"), "--pv", "LSPV:20.4,15.4,17.8",
+            bad, "--mv-plane", _mv(ph)]
+    assert main(args) == 2
+    e = one_error_line(capsys)
+    assert "implausible result" in e and "LAA" in e and "--force" in e
+    assert not (tmp_path / "x.vtp").exists()
+    assert main([*args, "--force", "--json", str(tmp_path / "x.json")]) == 0
+    d = json.loads((tmp_path / "x.json").read_text())
+    assert not d["plausibility"]["ok"]
+    assert d["plausibility"]["failures"][0]["loop"] == "LAA"
 
 
 def test_volume_without_the_la_labels(tmp_path, capsys):

@@ -197,7 +197,8 @@ def test_repairs_are_reported(ph, mv):
     m = Mesh(np.vstack([ph.mesh.V, tet_V]), np.vstack([ph.mesh.F, tet_F]),
              point_data={"autolabels": lab})
     op = open_la(m, labels=True, mv_plane=mv)
-    assert any("largest" in a for a in op.actions)
+    # 4 tiny triangles (0.1 % of the area) are a speck: dropped without --keep-largest
+    assert any("stray speck" in a for a in op.actions)
     assert op.mesh.point_data["source_id"].max() < ph.mesh.n_vertices
 
 

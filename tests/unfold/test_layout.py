@@ -77,8 +77,16 @@ def test_layout_needs_named_veins(opened):
         point_data={k: v for k, v in op.mesh.point_data.items() if k != "ostium"}
     )
     anon = anon.replace(point_data={**anon.point_data, "autolabels": np.full(anon.n_vertices, 36)})
+    # unnamed holes are named from their geometry (prepare/naming.py): same layout as named
+    res_anon, lay_anon = unfold_la_standard(anon)
+    res, lay = unfold_la_standard(op.mesh)
+    assert lay_anon.quadrants_ok and lay.quadrants_ok
+    for k, uv in lay.vein_uv_mm.items():
+        assert np.allclose(lay_anon.vein_uv_mm[k], uv, atol=1e-6), k
+    # too few holes to name: the error says what to do
+    disc = phantoms.hemisphere(n_vertices=500)
     with pytest.raises(LandmarkError, match="needs the four pulmonary veins"):
-        unfold_la_standard(anon)
+        unfold_la_standard(disc)
     with pytest.raises(LandmarkError, match="do not also give --start"):
         unfold_la_standard(op.mesh, start_xyz=[0.0, 0.0, 0.0])
 

@@ -152,10 +152,17 @@ def add_parser(sub):
         default=None,
         help="--png: colour the map by this point array (e.g. scar, voltage); default: none",
     )
+    p.add_argument(
+        "--name-holes",
+        action="store_true",
+        help="name the holes from their geometry (MV, PVs, LAA; docs/prepare.md) even when the"
+        " mesh carries names; the names and their confidence go to --json",
+    )
     g = p.add_argument_group(
         "closed LA or label volume",
         "MESH may be a closed LA surface or a label volume (.nii .nii.gz .nrrd .mha .mhd): it is"
-        " opened first, as by 'cardiac-unfold prepare' (veins and LAA by --labels, --pv or --cut;"
+        " opened first, as by 'cardiac-unfold prepare' (veins and LAA by --labels, --pv or --cut,"
+        " or zero-click from the shape when none is given and the mesh has no 'autolabels';"
         " MV by --mv-plane or automatically, --mv-near giving its direction)",
     )
     from cardiac_unfold.cli.prepare import add_cut_options
@@ -163,6 +170,31 @@ def add_parser(sub):
     add_cut_options(g, mv_near=False)
     add_units(p)
     return p
+
+
+def _loops_json(res, names, confid, opened) -> list[dict]:
+    """Each loop of the map: name, perimeter (mm), centroid (mm), method, confidence."""
+    import numpy as np
+
+    from cardiac_unfold.mesh.geometry import loop_centroid
+    from cardiac_unfold.mesh.topology import loop_length
+
+    how = {k: (c.method, c.confidence) for k, c in opened.info.items()} if opened else {}
+    rows = []
+    for name, lp, conf in [("MV", res.rim, 1.0), *zip(names, [h.vertices for h in res.holes], confid)]:
+        method, c0 = how.get(name, (None, None))
+        if method is None:
+            method = "ostium array" if "ostium" in res.mesh.point_data and name else (
+                "geometry" if name else "unnamed")
+        rows.append({
+            "name": name,
+            "perimeter_mm": float(loop_length(res.V, lp)),
+            "centroid_mm": [float(x) for x in loop_centroid(res.V, np.asarray(lp))],
+            "n_vertices": int(len(lp)),
+            "method": "mv-rim" if name == "MV" and method == "ostium array" else method,
+            "confidence": float(c0 if c0 is not None else (conf if conf is not None else 0.0)),
+        })
+    return rows
 
 
 def _timing_lines(res) -> str:
@@ -187,7 +219,7 @@ def run(args) -> int:
     from cardiac_unfold.cli.prepare import load_surface, open_from_args, print_loops
     from cardiac_unfold.prepare.volume import is_volume_path
     from cardiac_unfold.unfold.la import unfold_la
-    from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
+    from cardiac_unfold.unfold.layout import hole_confidences, hole_names, unfold_la_standard
 
     out = check_output(args.output, inputs=[args.mesh])
     flat = check_output(args.flat, inputs=[args.mesh]) if args.flat else None
@@ -198,14 +230,21 @@ def run(args) -> int:
     args.input = args.mesh
     with stage(f"reading {Path(args.mesh).name}"):
         mesh = load_surface(args) if is_volume_path(args.mesh) else load(args.mesh, args.units)
+    from cardiac_unfold.prepare import gate
+
     opened = None
+    failures = []
     if _needs_opening(args, mesh):
+        from cardiac_unfold.mesh.geometry import surface_area
+
         with stage("opening the LA at its veins and the MV"):
             opened = open_from_args(args, mesh)
         print(f"opened {args.mesh}: {len(opened.info)} loops")
         print_loops(opened)
+        failures += gate.check_opening(opened, surface_area(mesh.V, mesh.F))
+        gate.enforce(failures, force=args.force)
         mesh = opened.mesh
-        mv_near = None  # the opened mesh's MV rim is its outer loop by construction
+        mv_near = None  # the opened mesh's MV rim is the loop named MV ('ostium' == 1)
     kw = dict(
         boundary=args.boundary,
         lam=args.lam,
@@ -223,17 +262,21 @@ def run(args) -> int:
 
             raise OptionError("--layout standard chooses the start itself; drop --start")
         with stage(f"unfolding {mesh.n_vertices:,} vertices"):
-            res, layout = unfold_la_standard(mesh, **kw)
+            res, layout = unfold_la_standard(mesh, mirrored_frame=args.mirrored_frame, **kw)
     else:
         with stage(f"unfolding {mesh.n_vertices:,} vertices"):
             res = unfold_la(mesh, start_xyz=start, **kw)
+    if layout is not None:
+        failures += gate.check_layout(layout)
+        gate.enforce(failures, force=args.force)
     result_mesh = res.mesh
     if opened is not None and "input_source_id" in result_mesh.point_data:
         # the contract: source_id indexes the file the user gave (the closed LA), not the opened one
         pd = dict(result_mesh.point_data)
         pd["source_id"] = pd.pop("input_source_id")
         result_mesh = result_mesh.replace(point_data=pd)
-    names = hole_names(res)
+    names = hole_names(res, geometry=args.name_holes, mirrored_frame=args.mirrored_frame)
+    confid = hole_confidences(res, geometry=args.name_holes, mirrored_frame=args.mirrored_frame)
     if args.color and args.color not in result_mesh.point_data:
         from cardiac_unfold.errors import OptionError
 
@@ -252,6 +295,8 @@ def run(args) -> int:
             "flat": str(flat) if flat else None,
             **res.to_dict(),
             "hole_names": names,
+            "loops": _loops_json(res, names, confid, opened),
+            "plausibility": gate.summary(failures),
         }
         if opened is not None:
             d["prepare"] = opened.to_dict()
@@ -292,6 +337,8 @@ def run(args) -> int:
         f"wrote {out}: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} triangles, {size},"
         f" {len(res.holes)} holes ({holes}), {res.n_flipped} flipped"
     )
+    for f in failures:
+        print(f"  failed check (--force): {f.message}")
     if layout is not None:
         print(
             f"  standard layout: veins in their quadrants: {'yes' if layout.quadrants_ok else 'NO'},"

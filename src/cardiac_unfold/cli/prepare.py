@@ -72,6 +72,13 @@ def add_cut_options(p, *, mv_near: bool = True) -> None:
                    help="label volumes: target edge length of the surface (default 1.0 mm)")
     p.add_argument("--max-distance", type=float, default=15.0, metavar="MM",
                    help="--pv: how far a point may be from the surface (default 15 mm)")
+    p.add_argument("--mirrored-frame", action="store_true",
+                   help="zero-click / geometric naming: the coordinates are a mirrored"
+                   " (left-handed) frame, e.g. a volume whose direction matrix was lost; superior"
+                   " and inferior veins swap (default: a right-handed patient frame, LPS/RAS)")
+    p.add_argument("--force", action="store_true",
+                   help="write the result even when it fails its plausibility check"
+                   " (docs/prepare.md); the failed checks are still reported")
 
 
 def wants_opening(args) -> bool:
@@ -114,22 +121,22 @@ def open_from_args(args, mesh, *, fill_holes_below_mm: float = 15.0):
     near = getattr(args, "mv_near", None)
     mv_near = parse_xyz(near, what="--mv-near") if near else None
     labels = args.labels
+    auto = False
     if not (labels or points or planes):
-        if "autolabels" not in mesh.point_data:
-            raise OptionError(
-                f"{args.input} has no 'autolabels' point array: say where the veins are with"
-                " --pv NAME:X,Y,Z (or --cut NAME:PX,PY,PZ:NX,NY,NZ)"
-            )
-        labels = True
+        # labels when the mesh has them, else zero-click: the veins from the shape alone
+        labels = "autolabels" in mesh.point_data
+        auto = not labels
     return open_la(mesh, labels=labels, planes=planes, points=points, mv_plane=mv_plane,
                    mv_near=mv_near, fill_holes_below_mm=fill_holes_below_mm,
-                   max_distance_mm=args.max_distance)
+                   max_distance_mm=args.max_distance, auto=auto,
+                   mirrored_frame=getattr(args, "mirrored_frame", False))
 
 
 def print_loops(op) -> None:
     for c in op.info.values():
         cen = ", ".join(f"{x:.1f}" for x in c.centroid)
-        print(f"  {c.name:<7} {c.perimeter_mm:6.1f} mm  centroid ({cen})  [{c.method}]")
+        conf = f", confidence {c.confidence:.2f}" if c.confidence < 1 else ""
+        print(f"  {c.name:<7} {c.perimeter_mm:6.1f} mm  centroid ({cen})  [{c.method}{conf}]")
     for a in op.actions:
         print(f"  note: {a}")
 
@@ -154,13 +161,21 @@ def run(args) -> int:
         check_output(args.json, kind="json")
     with stage(f"reading {Path(args.input).name}"):
         mesh = load_surface(args)
+    from cardiac_unfold.mesh.geometry import surface_area
+    from cardiac_unfold.prepare import gate
+
     with stage("opening the LA at its veins and the MV"):
         op = open_from_args(args, mesh, fill_holes_below_mm=args.fill_holes_below)
+    failures = gate.check_opening(op, surface_area(mesh.V, mesh.F))
+    gate.enforce(failures, force=args.force)
     write_mesh(op.mesh, out)
     print(f"wrote {out}: {op.mesh.n_vertices} vertices, {op.mesh.n_faces} triangles,"
           f" {len(op.info)} loops")
     print_loops(op)
+    for f in failures:
+        print(f"  failed check (--force): {f.message}")
     if args.json:
-        write_json(args.json, {"input": args.input, "output": str(out), **op.to_dict()})
+        write_json(args.json, {"input": args.input, "output": str(out), **op.to_dict(),
+                               "plausibility": gate.summary(failures)})
         print(f"wrote {args.json}")
     return 0

@@ -168,6 +168,13 @@ class RepairResult:
     actions: tuple[str, ...]
 
 
+#: A connected piece with less than this share of the surface area is a speck: dropped with a
+#: warning. Real pieces are far above it: the only stray piece in the real atria of
+#: ``../shared/data`` is one triangle (0.005 % of the area, ``lsprior_la_shapes`` case 3), while a
+#: genuine second piece (the other atrium, a detached vein) holds percents of the area.
+SPECK_AREA_FRACTION = 0.002
+
+
 def repair(mesh: Mesh, *, keep_largest: bool = False, orient: bool = True) -> RepairResult:
     """Safe repairs, each reported: drop duplicate and degenerate triangles, make orientation
     consistent, optionally keep only the largest connected component; unreferenced vertices are
@@ -199,6 +206,24 @@ def repair(mesh: Mesh, *, keep_largest: bool = False, orient: bool = True) -> Re
         )
     comp = topology.connected_face_components(Fk, mesh.n_vertices)
     ncomp = int(comp.max()) + 1
+    if ncomp > 1:
+        # specks: stray pieces under SPECK_AREA_FRACTION of the surface are dropped, not a user's
+        # problem (e.g. a one-triangle island a segmentation pipeline left behind)
+        a = np.bincount(comp, weights=geometry.face_areas(V, Fk), minlength=ncomp)
+        speck = a < SPECK_AREA_FRACTION * a.sum()
+        speck[0] = False
+        if speck.any():
+            idx = np.flatnonzero(keep)
+            keep[idx[speck[comp]]] = False
+            nt = np.bincount(comp, minlength=ncomp)[speck]
+            actions.append(
+                f"dropped {int(speck.sum())} stray speck{'s' if speck.sum() > 1 else ''} of"
+                f" {', '.join(map(str, nt[:6].tolist()))} triangle(s), {a[speck].sum():.2g} mm²"
+                f" ({100 * a[speck].sum() / a.sum():.2g}% of the area)"
+            )
+            Fk = F[keep]
+            comp = topology.connected_face_components(Fk, mesh.n_vertices)
+            ncomp = int(comp.max()) + 1
     if ncomp > 1:
         if not keep_largest:
             sizes = np.bincount(comp)

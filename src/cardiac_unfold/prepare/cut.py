@@ -142,7 +142,11 @@ class CutLoop:
         Equivalent radius, perimeter / 2π.
     method : str
         How the opening was made: ``labels``, ``plane``, ``point``, ``ring`` (a point-mode cut along
-        the geodesic ring), ``mv-plane``, ``mv-auto`` or ``defect``.
+        the geodesic ring), ``auto`` / ``auto-ring`` (zero-click, :mod:`~cardiac_unfold.prepare.auto`),
+        ``mv-plane``, ``mv-auto`` or ``defect``.
+    confidence : float
+        How sure the name is, in [0, 1]: 1 for what the user or the labels named, the naming
+        confidence (:mod:`~cardiac_unfold.prepare.naming`) for zero-click openings.
     """
 
     name: str
@@ -153,6 +157,7 @@ class CutLoop:
     perimeter_mm: float
     radius_mm: float
     method: str
+    confidence: float = 1.0
 
     def to_dict(self) -> dict:
         return {
@@ -164,6 +169,7 @@ class CutLoop:
             "perimeter_mm": float(self.perimeter_mm),
             "radius_mm": float(self.radius_mm),
             "method": self.method,
+            "confidence": round(float(self.confidence), 3),
             "vertices": [int(v) for v in self.vertices],
         }
 
@@ -544,7 +550,8 @@ def _prepared(mesh: Mesh) -> tuple[Mesh, EdgeTopology, np.ndarray, list]:
 def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | None = None,
             points: Mapping | None = None, mv_plane: Plane | None = None, mv_near=None,
             label_array: str = "autolabels", fill_holes_below_mm: float = 15.0,
-            max_distance_mm: float = 15.0, snap: bool = True) -> OpenedLA:
+            max_distance_mm: float = 15.0, snap: bool = True, auto: bool = False,
+            mirrored_frame: bool = False) -> OpenedLA:
     """Open a closed LA surface at the mitral valve, the veins and the appendage.
 
     Parameters
@@ -572,6 +579,12 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         Points mode: how far a vein point may be from the surface (default 15 mm).
     snap : bool
         Move the vertices of plane cuts onto their plane (default True).
+    auto : bool
+        Zero-click: find and name the veins and the appendage from the shape alone
+        (:func:`cardiac_unfold.prepare.auto.find_openings`); not with ``labels``/``points``/``planes``.
+    mirrored_frame : bool
+        Zero-click naming: the coordinates are a mirrored (left-handed) frame, so superior and
+        inferior swap (:mod:`cardiac_unfold.prepare.naming`).
 
     Returns
     -------
@@ -610,7 +623,10 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         raise OptionError(f"{', '.join(both)} given both as a plane (--cut) and a point (--pv)")
     if labels and (planes or points):
         raise OptionError("--labels cuts every vein by its label; do not combine it with --cut/--pv")
-    if not (labels or planes or points):
+    if auto and (labels or planes or points):
+        raise OptionError("zero-click finds every vein itself; do not combine it with --labels,"
+                          " --pv or --cut")
+    if not (labels or planes or points or auto):
         raise OptionError(
             "say where the veins are: --labels (point array 'autolabels'), --pv NAME:X,Y,Z or"
             " --cut NAME:PX,PY,PZ:NX,NY,NZ"
@@ -631,6 +647,8 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
 
     regions: dict[str, np.ndarray] = {}
     methods: dict[str, str] = {}
+    confidence: dict[str, float] = {}
+    finder = None
     cut_planes: dict[str, Plane] = {}
     if labels:
         if label_array not in base.point_data:
@@ -667,23 +685,72 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             )
         regions[nm], methods[nm], cut_planes[nm] = reg, "plane", pl
         taken |= reg
-    if points:
+    if auto:
+        from cardiac_unfold.prepare.auto import find_openings
         from cardiac_unfold.prepare.ostia import OstiumFinder
 
         finder = OstiumFinder(base)
+        zc = find_openings(base, mirrored_frame=mirrored_frame, finder=finder)
+        points = {o.name: o.ring for o in zc.openings if o.name in OPENING_NAMES}
+        confidence = {o.name: o.confidence for o in zc.openings}
+        extra = [o for o in zc.openings if o.name not in OPENING_NAMES]
+        for o in extra:
+            actions.append(f"zero-click: {o.name} found ({o.reason}); not cut: the map keeps it as"
+                           " wall")
+        for r in zc.rejected:
+            actions.append(f"zero-click: {r}")
+        missing = [nm for nm in OPENING_NAMES if nm not in points]
+        if missing:
+            actions.append(f"zero-click: no {', '.join(missing)} found")
+    if points:
+        from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
+        from cardiac_unfold.prepare.ostia import OstiumFinder
+
+        if finder is None:
+            finder = OstiumFinder(base)
         for nm, p in points.items():
-            ring = finder.find(p, name=nm, max_distance_mm=max_distance_mm)
+            ring = p if hasattr(p, "vein_faces") else finder.find(p, name=nm,
+                                                                 max_distance_mm=max_distance_mm)
+            per = 2 * np.pi * ring.radius_mm
+            if per > MAX_OSTIUM_PERIMETER_MM:
+                ring = _retry_from_tip(base, finder, ring, nm) or ring
+                per = 2 * np.pi * ring.radius_mm
+                if per <= MAX_OSTIUM_PERIMETER_MM:
+                    actions.append(f"{nm}: ostium found again from the vein's far end (the rings"
+                                   " from the given point ran into the body)")
+            if per > MAX_OSTIUM_PERIMETER_MM:
+                raise LandmarkError(
+                    f"the {nm} ostium found from its point is {per:.0f} mm around (a vein or"
+                    f" appendage ostium is at most {MAX_OSTIUM_PERIMETER_MM:g} mm): the rings left the"
+                    f" {nm} before they found its ostium (e.g. a point at the end of a short stub);"
+                    f" give a point farther inside the {nm}, or cut it with --cut {nm}:PX,PY,PZ:NX,NY,NZ"
+                )
             pl = Plane(ring.centroid, ring.normal)
             reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken,
                                _topo=topo, _pairs=ph)
             a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
-            if not reg.any() or a_reg > 1.5 * a_ring + 10 * mean_edge**2:
+            how = "auto" if auto else "point"
+            # the plane of the ring must cut this vein only: not much more area than the ring's
+            # vein side, and a rim not much longer than the ring (a plane through a shared antrum
+            # also cuts the neighbouring vein: its rim runs around both, ~2x; a rim along mesh
+            # edges zig-zags up to ~1.3x the smooth ring, hence 1.6)
+            too_long = reg.any() and (_region_rim_length(base, reg, topo, ph)
+                                      > 1.6 * 2 * np.pi * ring.radius_mm)
+            if not reg.any() or a_reg > 1.5 * a_ring + 10 * mean_edge**2 or too_long:
                 reg = ring.vein_faces & ~taken
-                methods[nm] = "ring"
+                methods[nm] = f"{how}-ring" if auto else "ring"
                 actions.append(f"{nm}: cut along the geodesic ring (its plane reaches the body)")
             else:
-                methods[nm] = "point"
+                methods[nm] = how
                 cut_planes[nm] = pl
+            share = float(A[reg].sum() / A.sum())
+            if share > MAX_OSTIUM_AREA_FRACTION:
+                raise LandmarkError(
+                    f"the {nm} cut would remove {100 * share:.0f}% of the LA surface (a vein or the"
+                    f" appendage is at most {100 * MAX_OSTIUM_AREA_FRACTION:g}%): it reaches into the"
+                    f" body; give a point farther inside the {nm}, or cut it with"
+                    f" --cut {nm}:PX,PY,PZ:NX,NY,NZ"
+                )
             regions[nm] = reg
             taken |= reg
 
@@ -796,7 +863,8 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         towards = V[F[regions[nm]]].mean(axis=(0, 1))
         c, n, per = _loop_frame(Vout, lp, towards)
         code = OSTIUM_CODES[nm]
-        info[nm] = CutLoop(nm, code, lp, c, n, per, per / (2 * np.pi), methods[nm])
+        info[nm] = CutLoop(nm, code, lp, c, n, per, per / (2 * np.pi), methods[nm],
+                           confidence.get(nm, 1.0))
         loops_out[nm] = lp
     for lp in [*extra, *unowned]:
         per = loop_length(Vout, lp)
@@ -835,14 +903,6 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
              *sorted(k for k in info if k.startswith("DEFECT"))]
     info = {k: info[k] for k in order}
     loops_out = {k: loops_out[k] for k in order}
-    longest = max(info.values(), key=lambda c: c.perimeter_mm)
-    if longest.name != "MV":
-        warnings.warn(
-            f"the MV rim ({info['MV'].perimeter_mm:.0f} mm) is not the longest loop ({longest.name},"
-            f" {longest.perimeter_mm:.0f} mm): pass --mv-near X,Y,Z to 'cardiac-unfold la'",
-            CardiacUnfoldWarning,
-            stacklevel=2,
-        )
     return OpenedLA(result, loops_out, info, mvp, tuple(actions))
 
 
@@ -854,6 +914,37 @@ def _dilate(F: np.ndarray, faces: np.ndarray, n_vertices: int, rings: int = 1) -
         vmask[F[out].ravel()] = True
         out = vmask[F].any(axis=1)
     return out
+
+
+def _retry_from_tip(mesh: Mesh, finder, ring, name: str):
+    """A ring too wide to be an ostium: the point was where the rings could not tell the vein
+    from the body (e.g. near the end of a short stub). Start again from the farthest tip of what
+    that ring cut off (the vein's far end, as zero-click does) and keep the new ring if it is an
+    ostium's size and still cuts off the given point's vertex. None otherwise."""
+    from cardiac_unfold.errors import LandmarkError
+    from cardiac_unfold.prepare.auto import protrusion_tips
+
+    side = np.zeros(mesh.n_vertices, dtype=bool)
+    side[mesh.F[ring.vein_faces].ravel()] = True
+    tips = [t for t in protrusion_tips(mesh) if side[t]]
+    for t in tips[:3]:
+        try:
+            new = finder.find(mesh.V[t], name=name)
+        except LandmarkError:
+            continue
+        seed_faces = (mesh.F == ring.seed_vertex).any(axis=1)
+        if new.radius_mm < ring.radius_mm and new.vein_faces[seed_faces].any():
+            return new
+    return None
+
+
+def _region_rim_length(mesh: Mesh, region: np.ndarray, topo: EdgeTopology,
+                       ph: np.ndarray) -> float:
+    """Length (mm) of the edges between a face region and the rest (its cut ring)."""
+    pf = ph // 3
+    rim = region[pf[:, 0]] != region[pf[:, 1]]
+    e = topo.edges[topo.half_to_edge[ph[rim, 0]]]
+    return float(np.linalg.norm(mesh.V[e[:, 0]] - mesh.V[e[:, 1]], axis=1).sum())
 
 
 def _region_rim_centroid(mesh: Mesh, region: np.ndarray, topo: EdgeTopology,

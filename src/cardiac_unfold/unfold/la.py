@@ -73,6 +73,7 @@ from types import MappingProxyType
 import numpy as np
 import scipy.sparse as sp
 
+from cardiac_unfold.anatomy import OSTIUM_CODES
 from cardiac_unfold.errors import MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh import checks, geometry, topology
 from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
@@ -463,6 +464,18 @@ def _nearest_on(V: np.ndarray, idx: np.ndarray, p: np.ndarray) -> tuple[int, flo
     return k, float(d[k])
 
 
+def _named_mv_loop(mesh: Mesh, loops: list[np.ndarray]) -> int | None:
+    """Index of the loop whose vertices carry ``ostium`` code 1 (the MV rim of an opened LA,
+    :mod:`cardiac_unfold.prepare`), or None when no loop is named MV."""
+    code = mesh.point_data.get("ostium")
+    if code is None:
+        return None
+    code = np.asarray(code)
+    share = [float(np.mean(code[lp] == OSTIUM_CODES["MV"])) for lp in loops]
+    best = int(np.argmax(share))
+    return best if share[best] > 0.5 else None
+
+
 def _clean(mesh: Mesh, twice_area: np.ndarray) -> np.ndarray | None:
     """The boundary half-edges when :func:`checks.repair` would change nothing, else ``None``.
 
@@ -517,8 +530,9 @@ def unfold_la(
     Parameters
     ----------
     mesh : Mesh
-        LA surface in mm, opened at the MV: one boundary loop is the MV rim (the longest by
-        perimeter unless ``mv_near_xyz`` is given), every other loop is a hole (PV ostium, LAA or a
+        LA surface in mm, opened at the MV: one boundary loop is the MV rim — the one near
+        ``mv_near_xyz`` when given, else the loop named MV in point array ``ostium`` (an LA opened
+        by :mod:`cardiac_unfold.prepare`), else the longest by perimeter — every other loop is a hole (PV ostium, LAA or a
         defect). Duplicate and zero-area triangles are removed and the orientation made consistent
         first (:func:`cardiac_unfold.mesh.checks.repair`, reported with a warning).
     boundary : {"square", "disc"}
@@ -665,6 +679,8 @@ def unfold_la(
                 " mitral-valve rim (in the mesh's coordinates, mm)"
             )
         mv = int(owner[k])
+    elif (named := _named_mv_loop(out, loops)) is not None:
+        mv = named  # the loop the MV cut made (point array 'ostium' == 1): never "the longest"
     else:
         mv = int(np.argmax(perim))
     rim = loops[mv]

@@ -45,11 +45,9 @@ VEINS = ("LSPV", "LIPV", "RSPV", "RIPV")
 _CODE_NAMES = {v: k for k, v in OSTIUM_CODES.items()}
 
 
-def hole_names(unfold) -> list[str | None]:
-    """Name of each hole of an :class:`~cardiac_unfold.unfold.la.LAUnfold` (``None`` if unknown).
-
-    From the ``ostium`` point array of an opened LA (the code most common on the hole's
-    vertices), else from the hole's ``autolabels`` ring label (LASC convention)."""
+def _stored_names(unfold) -> list[str | None]:
+    """Names carried by the mesh: the ``ostium`` code most common on each hole, else the hole's
+    ``autolabels`` ring label (LASC convention)."""
     pd = unfold.mesh.point_data
     names: list[str | None] = []
     for h in unfold.holes:
@@ -63,6 +61,60 @@ def hole_names(unfold) -> list[str | None]:
             name = LASC_NAMES.get(int(h.label))
         names.append(name if name not in ("body", "DEFECT", "MV") else None)
     return names
+
+
+#: Holes shorter than this are defects, not openings, when holes are named from their geometry
+#: (the same bound as the opening's ``fill_holes_below_mm``).
+MIN_OPENING_PERIMETER_MM = 15.0
+
+
+def geometric_names(unfold, *, mirrored_frame: bool = False):
+    """Name the holes of an unfold from their geometry (:mod:`cardiac_unfold.prepare.naming`).
+
+    Returns
+    -------
+    list of (str or None, float)
+        Name and confidence per hole (``(None, 0.0)`` for small defects), or None when the holes
+        cannot be named (fewer than three openings besides the MV).
+    """
+    from cardiac_unfold.mesh.geometry import loop_centroid
+    from cardiac_unfold.prepare.naming import name_openings
+
+    idx = [i for i, h in enumerate(unfold.holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
+    C = np.array([h.centroid_mm for i, h in enumerate(unfold.holes) if i in idx]).reshape(-1, 3)
+    try:
+        named = name_openings(loop_centroid(unfold.V, unfold.rim), C, mirrored_frame=mirrored_frame)
+    except LandmarkError:
+        return None
+    out: list = [(None, 0.0)] * len(unfold.holes)
+    for i, o in zip(idx, named):
+        out[i] = (o.name, o.confidence)
+    return out
+
+
+def _names_and_confidence(unfold, geometry: bool, mirrored_frame: bool):
+    stored = _stored_names(unfold)
+    if not geometry and all(v in stored for v in VEINS):
+        return stored, [1.0 if n else 0.0 for n in stored]
+    geo = geometric_names(unfold, mirrored_frame=mirrored_frame)
+    if geo is None:
+        return stored, [1.0 if n else 0.0 for n in stored]
+    return [g[0] for g in geo], [g[1] for g in geo]
+
+
+def hole_names(unfold, *, geometry: bool = False, mirrored_frame: bool = False) -> list[str | None]:
+    """Name of each hole of an :class:`~cardiac_unfold.unfold.la.LAUnfold` (``None`` if unknown).
+
+    From the ``ostium`` point array of an opened LA (the code most common on the hole's
+    vertices), else from the hole's ``autolabels`` ring label (LASC convention); when these do not
+    name the four veins (an LA opened by another tool), or with ``geometry=True``, from the
+    holes' geometry (:func:`geometric_names`)."""
+    return _names_and_confidence(unfold, geometry, mirrored_frame)[0]
+
+
+def hole_confidences(unfold, *, geometry: bool = False, mirrored_frame: bool = False) -> list[float]:
+    """Confidence in [0, 1] of each name of :func:`hole_names` (1 for stored names)."""
+    return _names_and_confidence(unfold, geometry, mirrored_frame)[1]
 
 
 @dataclass(frozen=True)
@@ -122,9 +174,9 @@ def _domain_centre(unfold) -> np.ndarray:
     return np.array([0.5, 0.5]) * unfold.scale if unfold.boundary == "square" else np.zeros(2)
 
 
-def _vein_uv(unfold) -> dict:
+def _vein_uv(unfold, mirrored_frame: bool = False) -> dict:
     out = {}
-    for h, name in zip(unfold.holes, hole_names(unfold)):
+    for h, name in zip(unfold.holes, hole_names(unfold, mirrored_frame=mirrored_frame)):
         if name in VEINS and name not in out:
             out[name] = unfold.uv[h.vertices].mean(axis=0)
     return out
@@ -163,7 +215,8 @@ def _rim_vertex_at_fraction(V: np.ndarray, rim: np.ndarray, fraction: float) -> 
     return int(rim[int(np.argmin(d))])
 
 
-def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4, **unfold_kw):
+def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4,
+                       mirrored_frame: bool = False, **unfold_kw):
     """Unfold an opened LA in the standard layout (see the module docstring).
 
     Parameters
@@ -175,6 +228,8 @@ def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4, *
         Stop when the remaining rotation is below this.
     max_iter : int
         At most this many unfolds.
+    mirrored_frame : bool
+        Holes named from their geometry: the coordinates are a left-handed frame.
     **unfold_kw
         Passed to :func:`cardiac_unfold.unfold.la.unfold_la` (``boundary``, ``lam``, ``method``,
         ``view``, ...); ``start_xyz`` is chosen here and must not be given.
@@ -195,7 +250,7 @@ def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4, *
     unfold_kw.pop("start_xyz", None)
     view = unfold_kw.pop("view", "epi")
     res = unfold_la(mesh, view=view, **unfold_kw)
-    vuv = _vein_uv(res)
+    vuv = _vein_uv(res, mirrored_frame)
     missing = [v for v in VEINS if v not in vuv]
     if missing:
         raise LandmarkError(
@@ -219,7 +274,7 @@ def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4, *
             stacklevel=2,
         )
         res = unfold_la(mesh, view=solve_view, **unfold_kw)
-        vuv = _vein_uv(res)
+        vuv = _vein_uv(res, mirrored_frame)
     n = 1 + int(mirrored)
     phi = _rotation_needed(vuv, view)
     while abs(np.degrees(phi)) > tol_deg and n < max_iter + int(mirrored):
@@ -228,7 +283,7 @@ def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4, *
         start = _rim_vertex_at_fraction(res.V, res.rim, turn / (2 * np.pi))
         res = unfold_la(mesh, start_xyz=res.V[start], view=solve_view, **unfold_kw)
         n += 1
-        vuv = _vein_uv(res)
+        vuv = _vein_uv(res, mirrored_frame)
         phi = _rotation_needed(vuv, view)
     c = _domain_centre(res)
     rel = {k: v - c for k, v in vuv.items()}

@@ -1,0 +1,215 @@
+"""Zero-click: find the veins and the appendage of a closed LA from its shape alone.
+
+Nothing but the closed surface is needed (no labels, no points). The pulmonary veins and the
+appendage are the protrusions of the atrium; each is found, measured and named:
+
+1. **tips** — vertices that are the farthest from the body's area centroid within
+   ``tip_radius_mm`` (10 mm) of themselves (a KD-tree ball around each vertex): the far ends of
+   the veins, the appendage and any other bulge;
+2. **ostia** — from each tip, farthest first, the geodesic-ring profile of
+   :class:`~cardiac_unfold.prepare.ostia.OstiumFinder` walks back towards the body and stops where
+   the tube opens into it. A tip inside an ostium already found is the same protrusion; a tip
+   whose profile has no tube stretch (slope never below :data:`MAX_TUBE_SLOPE`), or whose ring is a body-sized circle
+   (perimeter above :data:`~cardiac_unfold.prepare.gate.MAX_OSTIUM_PERIMETER_MM`), is a bulge of
+   the body, not a vein;
+3. **names** — the ostia are named by :func:`~cardiac_unfold.prepare.naming.name_openings` with
+   the MV found opposite them (:func:`~cardiac_unfold.prepare.mitral.auto_mitral_plane`), each
+   name with its confidence.
+
+The result feeds :func:`~cardiac_unfold.prepare.cut.open_la` as ``points`` (the tips), so a
+zero-click opening is cut exactly as one with ``--pv`` points at the veins' far ends.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cardiac_unfold.errors import LandmarkError
+from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.mesh.geometry import area_centroid, face_areas
+
+__all__ = ["FoundOpening", "ZeroClick", "find_openings", "protrusion_tips"]
+
+
+@dataclass(frozen=True, eq=False)
+class FoundOpening:
+    """A vein or the appendage found on a closed LA.
+
+    Attributes
+    ----------
+    name : str
+        From :func:`~cardiac_unfold.prepare.naming.name_openings`.
+    confidence : float
+        In [0, 1].
+    reason : str
+    tip : (3,) float64, mm
+        The protrusion's far end (the point given to the cut).
+    ring : OstiumRing
+        The ostium found from the tip.
+    """
+
+    name: str
+    confidence: float
+    reason: str
+    tip: np.ndarray
+    ring: object = field(repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class ZeroClick:
+    """What zero-click found.
+
+    Attributes
+    ----------
+    openings : tuple of FoundOpening
+    rejected : tuple of str
+        Tips that were not taken, and why (for the report).
+    """
+
+    openings: tuple
+    rejected: tuple
+
+    def points(self) -> dict:
+        """Name → tip, for :func:`~cardiac_unfold.prepare.cut.open_la` (``points=``); only the
+        names the cutter knows (the four PVs and the LAA)."""
+        from cardiac_unfold.anatomy import OPENING_NAMES
+
+        return {o.name: o.tip for o in self.openings if o.name in OPENING_NAMES}
+
+    def to_dict(self) -> dict:
+        return {
+            "openings": [
+                {"name": o.name, "confidence": round(o.confidence, 3), "reason": o.reason,
+                 "tip_mm": [float(x) for x in o.tip],
+                 "ostium_centroid_mm": [float(x) for x in o.ring.centroid],
+                 "ostium_perimeter_mm": float(2 * np.pi * o.ring.radius_mm)}
+                for o in self.openings
+            ],
+            "rejected": list(self.rejected),
+        }
+
+
+#: A protrusion is a vein or the appendage only if its ring profile has a tube or funnel stretch:
+#: the slope dr/dt of the ring radius falls to at most this (0 in a tube, 0.3–0.5 in the real
+#: funnel-shaped veins, 0.1–0.4 at an appendage neck); a bulge of the body widens like a cap
+#: (0.6–0.75 on the phantom's ellipsoid ends and b002's broad appendage lobe).
+MAX_TUBE_SLOPE = 0.5
+
+
+def _min_slope(ring, sigma_mm: float) -> float:
+    """Smallest slope dr/dt of a ring profile, smoothed as the finder smooths it."""
+    from scipy.ndimage import gaussian_filter1d
+
+    t, r = ring.profile_t, ring.profile_r
+    if t.size < 3:
+        return np.inf
+    dt = float(t[1] - t[0])
+    s = np.gradient(gaussian_filter1d(r, sigma_mm / dt, mode="nearest"), dt)
+    keep = (t > 2 * sigma_mm) & (t < t[-1] - 2 * sigma_mm)  # away from the padded ends
+    return float(s[keep].min()) if keep.any() else np.inf
+
+
+def protrusion_tips(mesh: Mesh, *, tip_radius_mm: float = 10.0) -> np.ndarray:
+    """Vertices farthest from the area centroid within ``tip_radius_mm`` of themselves.
+
+    Returns
+    -------
+    (k,) int64
+        Vertex indices, farthest from the centroid first.
+    """
+    from scipy.spatial import cKDTree
+
+    V = np.asarray(mesh.V)
+    c = area_centroid(V, mesh.F)
+    r = np.linalg.norm(V - c, axis=1)
+    tree = cKDTree(V)
+    P = tree.sparse_distance_matrix(tree, tip_radius_mm, output_type="coo_matrix")
+    rows, cols = P.row, P.col
+    beaten = np.zeros(V.shape[0], dtype=bool)
+    beaten[rows[r[cols] > r[rows]]] = True
+    tips = np.flatnonzero(~beaten)
+    return tips[np.argsort(-r[tips])].astype(np.int64)
+
+
+def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16,
+                  mirrored_frame: bool = False, finder=None) -> ZeroClick:
+    """Find and name the veins and the appendage of a closed LA (module docstring).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Closed LA surface, mm.
+    tip_radius_mm : float, mm
+        Neighbourhood of the tip test.
+    max_tips : int
+        At most this many tips are followed (farthest first).
+    mirrored_frame : bool
+        Passed to the naming (superior and inferior swap in a left-handed frame).
+    finder : OstiumFinder, optional
+        Reuse one built for the mesh.
+
+    Raises
+    ------
+    LandmarkError
+        Fewer than three vein-like protrusions: the LA cannot be opened without help.
+    """
+    from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
+    from cardiac_unfold.prepare.mitral import auto_mitral_plane
+    from cardiac_unfold.prepare.naming import name_openings
+    from cardiac_unfold.prepare.ostia import OstiumFinder
+
+    finder = finder if finder is not None else OstiumFinder(mesh)
+    V, F = np.asarray(mesh.V), np.asarray(mesh.F)
+    A = face_areas(V, F)
+    covered = np.zeros(V.shape[0], dtype=bool)
+    rings, tips, rejected = [], [], []
+    for t in protrusion_tips(mesh, tip_radius_mm=tip_radius_mm)[:max_tips]:
+        if covered[t]:
+            continue
+        where = "(" + ", ".join(f"{x:.1f}" for x in V[t]) + ")"
+        try:
+            ring = finder.find(V[t], name="protrusion")
+        except LandmarkError:
+            rejected.append(f"tip {where}: no tube opening into the body")
+            continue
+        per = 2 * np.pi * ring.radius_mm
+        s_min = _min_slope(ring, finder.sigma_mm)
+        if s_min > MAX_TUBE_SLOPE:
+            rejected.append(f"tip {where}: widens like a cap all the way (slope {s_min:.2f} >"
+                            f" {MAX_TUBE_SLOPE}: a bulge of the body, not a vein)")
+            continue
+        frac = float(A[ring.vein_faces].sum() / A.sum())
+        if per > MAX_OSTIUM_PERIMETER_MM or frac > MAX_OSTIUM_AREA_FRACTION:
+            rejected.append(f"tip {where}: ring {per:.0f} mm, {100 * frac:.0f}% of the surface"
+                            " (a bulge of the body)")
+            continue
+        vein_v = np.unique(F[ring.vein_faces])
+        if covered[vein_v].mean() > 0.5:
+            continue
+        covered[vein_v] = True
+        rings.append(ring)
+        tips.append(V[t].copy())
+    if len(rings) < 3:
+        raise LandmarkError(
+            f"zero-click found {len(rings)} vein-like protrusion(s) on the closed LA (at least three"
+            " are needed to tell the veins apart); give the veins with --pv NAME:X,Y,Z (one point"
+            " per vein, anywhere along it) or --labels"
+        )
+    C = np.array([r.centroid for r in rings])
+    removed = np.zeros(F.shape[0], dtype=bool)
+    for r in rings:
+        removed |= r.vein_faces
+    # the MV opposite the openings (all of them: the LAA is not known yet), then named, then the
+    # MV again opposite the veins alone
+    mv = auto_mitral_plane(mesh, removed, C)
+    names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
+    pv = [i for i, n in enumerate(names) if n.name != "LAA"]
+    mv = auto_mitral_plane(mesh, removed, C[pv])
+    names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
+    found = tuple(
+        FoundOpening(n.name, n.confidence, n.reason, tips[i], rings[i])
+        for i, n in enumerate(names)
+    )
+    return ZeroClick(found, tuple(rejected))
