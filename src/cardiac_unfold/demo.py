@@ -171,6 +171,50 @@ def stage_la(out: Path, summary: dict) -> None:
                      "files": ["la/la_opened.vtp", "la/la_3d_lesion.png"]}
 
 
+def stage_la_zero_click(out: Path, summary: dict) -> None:
+    """Zero-click: the closed LA phantom with its labels removed; the veins and the appendage
+    found and named from the shape alone (prepare/auto.py), checked by the plausibility gate,
+    flattened in the standard layout. The phantom's valve is a plane through its ellipsoid (no
+    anatomical valve to find), so its MV plane is given."""
+    import numpy as np
+
+    from cardiac_unfold.mesh.geometry import surface_area
+    from cardiac_unfold.prepare import gate
+    from cardiac_unfold.prepare.cut import Plane, open_la
+    from cardiac_unfold.render.maps import plot_map
+    from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
+
+    d = out / "la_zero_click"
+    d.mkdir(parents=True, exist_ok=True)
+    ph = phantoms.la(closed=True, edge_mm=1.0)
+    bare = ph.mesh.replace(point_data={})
+    write_mesh(bare, d / "la_closed_unlabelled.vtp")
+    op = open_la(bare, auto=True, mv_plane=Plane(ph.mv.center, ph.mv.normal))
+    failures = gate.check_opening(op, surface_area(bare.V, bare.F))
+    res, lay = unfold_la_standard(op.mesh)
+    names = hole_names(res)
+    conf = {k: c.confidence for k, c in op.info.items()}
+    write_mesh(res.mesh, d / "la_unfold_zero_click.vtp")
+    plot_map(res.uv, res.F, d / "la_unfold_zero_click.png",
+             loops=[res.rim, *[h.vertices for h in res.holes]],
+             loop_names=["", *[f"{n} ({conf.get(n, 0):.2f})" if n else "" for n in names]],
+             title="LA phantom, zero-click: veins and LAA found from the shape\n"
+                   "(square, λ=1, standard layout; name (confidence))")
+    found = {k: {"method": c.method, "confidence": round(c.confidence, 3),
+                 "perimeter_mm": round(c.perimeter_mm, 2),
+                 "error_to_true_ostium_mm": round(float(np.linalg.norm(
+                     c.centroid - ph.ostia[k].center)), 2) if k in ph.ostia else None}
+             for k, c in op.info.items()}
+    summary["la_zero_click"] = {
+        "files": ["la_zero_click/la_closed_unlabelled.vtp", "la_zero_click/la_unfold_zero_click.vtp",
+                  "la_zero_click/la_unfold_zero_click.png"],
+        "loops": found,
+        "plausibility": gate.summary(failures),
+        "quadrants_ok": lay.quadrants_ok,
+        "n_flipped": res.n_flipped,
+    }
+
+
 def stage_metrics(out: Path, summary: dict) -> None:
     """How faithful the maps are: the paper's regular-shape experiment (Karim et al. 2014 Fig. 8)
     and the full metrics report (distortion, geodesic vs 2D, regions, lesion rings, textures,
@@ -197,7 +241,7 @@ def stage_metrics(out: Path, summary: dict) -> None:
     }
 
 
-STAGES = [stage_phantoms, stage_lv, stage_la, stage_metrics]
+STAGES = [stage_phantoms, stage_lv, stage_la, stage_la_zero_click, stage_metrics]
 
 
 def main(argv: list[str] | None = None) -> int:

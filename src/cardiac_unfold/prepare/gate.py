@@ -6,21 +6,24 @@ its arrangement (:func:`check_layout`). ``cardiac-unfold la`` and ``prepare`` st
 is given (then the failures are printed as notes and kept in the JSON sidecar under
 ``plausibility``).
 
-The bounds, and how they were chosen (leave-one-out over the real atria of ``../shared/data``
-and the phantom family; the table is in ``docs/prepare.md``, produced by
-``benchmarks/prepare_loo.py``):
+The bounds, and how they were chosen (leave-one-out over the closed real atria of
+``../shared/data`` — b002, Nuñez, SUM, each opened by labels or points and zero-click — and the
+LA phantom; the table is in ``docs/prepare.md``, produced by ``benchmarks/prepare_loo.py``):
 
-* a vein or appendage ostium is at most :data:`MAX_OSTIUM_PERIMETER_MM` around: the largest
-  measured on the real atria is 89 mm (b002's RSPV along its zig-zag label border), the
-  appendages 47–85 mm; an LA body is 160–190 mm around (b002, Nuñez). The bound lies between
-  with each case left out (the largest of the others × 1.1 is 94–98 mm);
+* a vein or appendage ostium is at most :data:`MAX_OSTIUM_PERIMETER_MM` around. The largest
+  measured is 97 mm (b002 zero-click, its RSPV), then 89 mm (b002's RSPV along its zig-zag label
+  border); an LA body is 160–190 mm around. With each case left out, "1.1 × the largest of the
+  others" gives 98–107 mm; 100 mm passes every case and refuses the 122 mm and 147 mm cuts that
+  prompted the gate;
 * one vein or appendage cut removes at most :data:`MAX_OSTIUM_AREA_FRACTION` of the surface
-  (largest measured 8.6 %, b002's LAA by labels);
-* the opened LA keeps at least :data:`MIN_KEPT_FRACTION` of the input area (smallest measured
-  0.70, b002 by labels, whose veins are long);
-* the MV rim is longer than every pulmonary-vein loop (true on every real atrium: ratios
-  1.2–3.0) and it is the loop the MV cut made (by construction of
-  :func:`~cardiac_unfold.prepare.cut.open_la`: never "the longest loop").
+  (checked while cutting, in :func:`~cardiac_unfold.prepare.cut.open_la`; every case of the table
+  passes it; the LAA cut that removed half an atrium is refused);
+* the opened LA keeps at least :data:`MIN_KEPT_FRACTION` of the input area. Kept shares measured:
+  0.43–0.73 (the phantom's and SUM's long veins keep the least); "0.9 × the smallest of the others"
+  gives 0.39–0.41. The shipped 0.3 sits below, as a last net: a cut that eats the body is caught
+  first by the two bounds above;
+* the MV rim is longer than every pulmonary-vein loop and it is the loop the MV cut made (by
+  construction of :func:`~cardiac_unfold.prepare.cut.open_la`: never "the longest loop").
 """
 
 from __future__ import annotations
