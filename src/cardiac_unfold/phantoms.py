@@ -60,6 +60,8 @@ __all__ = [
     "LASC_LABELS",
     "Ostium",
     "LAPhantom",
+    "LAVariant",
+    "LA_VARIANTS",
     "LVRVPhantom",
     "hemisphere",
     "paraboloid",
@@ -623,17 +625,23 @@ class _Tube:
     radius: float
     center: np.ndarray  # ostium centre
     normal: np.ndarray
+    hard: bool = False  # joined by a plain union (a branch sharing another tube's trunk)
 
 
 def _la_field(P: np.ndarray, tubes) -> np.ndarray:
     f = _ellipsoid_sdf(P, _LA_AXES)
     for tb in tubes:
-        f = _smin(f, _polyline_distance(P, tb.knots) - tb.radius, _LA_BLEND_MM)
+        g = _polyline_distance(P, tb.knots) - tb.radius
+        # a branch on another tube's trunk: a smooth union would inflate the shared trunk
+        f = np.minimum(f, g) if tb.hard else _smin(f, g, _LA_BLEND_MM)
     return f
 
 
-def _la_tubes() -> list[_Tube]:
+def _la_tubes(spec=None) -> list[_Tube]:
     """Tube axes and their ostia: the ostium is where the tube meets the body.
+
+    ``spec``: name → (foot, direction, radius_mm, length_mm, bend or None), default
+    :data:`_LA_TUBES` (a :class:`LAVariant` makes others).
 
     Walking out along the tube axis from its foot on the ellipsoid, the ostium plane is the first
     plane (perpendicular to the axis, 0.25 mm steps) such that for the next 5 mm the annulus
@@ -641,16 +649,21 @@ def _la_tubes() -> list[_Tube]:
     fillet, the surface within the tube neighbourhood is the tube alone.
     """
     provisional = []
-    for name, (foot, dirn, radius, length, bend) in _LA_TUBES.items():
+    for name, (foot, dirn, radius, length, bend) in (spec or _LA_TUBES).items():
         n = _unit(dirn)
         foot = _LA_AXES * _unit(foot)
         knots = [foot - 10.0 * n, foot + 40.0 * n]
         provisional.append((name, foot, n, radius, length, bend, np.asarray(knots)))
-    scaffold = [_Tube(p[0], p[6], p[3], p[1], p[2]) for p in provisional]
+    seen = []
+    hard = []
+    for p in provisional:  # a tube leaving from the same foot in the same direction is a branch
+        hard.append(any(np.allclose(p[1], q[1]) and np.allclose(p[2], q[2]) for q in seen))
+        seen.append(p)
+    scaffold = [_Tube(p[0], p[6], p[3], p[1], p[2], h) for p, h in zip(provisional, hard)]
 
     ang = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
     tubes = []
-    for name, foot, n, radius, length, bend, _ in provisional:
+    for (name, foot, n, radius, length, bend, _), is_branch in zip(provisional, hard):
         e1 = _unit(np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0]))
         e2 = np.cross(n, e1)
         rad = np.linspace(1.15 * radius, _NEIGHBOURHOOD * radius + 1.0, 6)
@@ -670,7 +683,7 @@ def _la_tubes() -> list[_Tube]:
         if bend is not None:
             n2 = _unit(n + np.asarray(bend))
             knots.append(end + length * n2)
-        tubes.append(_Tube(name, np.asarray(knots), radius, center, n))
+        tubes.append(_Tube(name, np.asarray(knots), radius, center, n, is_branch))
     return tubes
 
 
@@ -687,7 +700,90 @@ def _project_to_field(V: np.ndarray, tubes, *, n_iter: int = 4, eps: float = 1e-
     return V
 
 
-def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhantom:
+@dataclass(frozen=True)
+class LAVariant:
+    """A variation of the LA phantom's anatomy (the family the LA preparation is tested on).
+
+    Attributes
+    ----------
+    name : str
+    vein_length_mm : float or None
+        Length of every pulmonary vein's cylinder beyond its ostium (default 14 mm; 2 mm is a
+        stub, 25 mm a long vein).
+    laa_scale : float
+        Radius and length factor of the appendage (default 1; 0.7 small, 1.4 big).
+    common_left_trunk : bool
+        The left veins leave the body through one wide (6.5 mm radius) trunk that divides 10 mm
+        out: one left ostium (both ``LSPV`` and ``LIPV`` ostia are the trunk's).
+    right_middle_vein : bool
+        A fifth, thinner (4.5 mm) vein between RSPV and RIPV (``RMPV``, labelled as body).
+    mv_tilt_deg, mv_tilt_axis : float, (3,) float
+        The valve plane's normal turned by this angle (degrees, right-hand rule) about this axis
+        from the default antero-inferior (0, −0.6, −0.8). The closed surface does not change (its
+        valve is closed wall); the open variant and ``mv`` do. The body is small (45 × 35 × 35
+        mm): a 14 mm valve tilted more than ~25° anteriorly or ~35° sideways runs into the
+        appendage or the inferior veins.
+    """
+
+    name: str = "standard"
+    vein_length_mm: float | None = None
+    laa_scale: float = 1.0
+    common_left_trunk: bool = False
+    right_middle_vein: bool = False
+    mv_tilt_deg: float = 0.0
+    mv_tilt_axis: tuple = (1.0, 0.0, 0.0)
+
+    def tubes(self) -> dict:
+        spec = dict(_LA_TUBES)
+        if self.vein_length_mm is not None:
+            L = _positive("vein_length_mm", self.vein_length_mm)
+            for nm in ("LSPV", "LIPV", "RSPV", "RIPV"):
+                foot, d, r, _, bend = spec[nm]
+                spec[nm] = (foot, d, r, L, bend)
+        foot, d, r, L, bend = spec["LAA"]
+        k = _positive("laa_scale", self.laa_scale, unit="")
+        spec["LAA"] = (foot, d, r * k, L * k, tuple(np.asarray(bend) * 1.0))
+        if self.common_left_trunk:
+            fs, ds = np.asarray(spec["LSPV"][0]), np.asarray(spec["LSPV"][1])
+            fi, di = np.asarray(spec["LIPV"][0]), np.asarray(spec["LIPV"][1])
+            foot, d = tuple((fs + fi) / 2), tuple(_unit(ds + di))
+            spec["LSPV"] = (foot, d, 6.5, 10.0, (0.0, 0.0, 0.9))
+            spec["LIPV"] = (foot, d, 6.5, 10.0, (0.0, 0.0, -0.9))
+        if self.right_middle_vein:
+            fs, ds = np.asarray(spec["RSPV"][0]), np.asarray(spec["RSPV"][1])
+            fi, di = np.asarray(spec["RIPV"][0]), np.asarray(spec["RIPV"][1])
+            spec["RMPV"] = (tuple((fs + fi) / 2 + [-0.1, 0.05, 0.0]), tuple(_unit(ds + di)), 4.5,
+                            12.0, None)
+        return spec
+
+    def mv_direction(self) -> np.ndarray:
+        a = np.radians(float(self.mv_tilt_deg))
+        if not 0.0 <= self.mv_tilt_deg <= 60.0:
+            raise OptionError(f"mv_tilt_deg={self.mv_tilt_deg}; expected 0 to 60 degrees")
+        d = _unit(_LA_MV_DIR)
+        axis = _unit(self.mv_tilt_axis)
+        # Rodrigues: turn d about the axis by a
+        return _unit(d * math.cos(a) + np.cross(axis, d) * math.sin(a)
+                     + axis * (axis @ d) * (1 - math.cos(a)))
+
+
+#: The family of LA phantoms the preparation is checked on (tests/prepare/test_family.py).
+LA_VARIANTS = (
+    LAVariant("standard"),
+    LAVariant("stub veins (2 mm)", vein_length_mm=2.0),
+    LAVariant("short veins (5 mm)", vein_length_mm=5.0),
+    LAVariant("long veins (25 mm)", vein_length_mm=25.0),
+    LAVariant("small LAA", laa_scale=0.7),
+    LAVariant("big LAA", laa_scale=1.4),
+    LAVariant("common left trunk", common_left_trunk=True),
+    LAVariant("right middle vein", right_middle_vein=True),
+    LAVariant("MV tilted 25 deg anterior", mv_tilt_deg=25.0, mv_tilt_axis=(-1.0, 0.0, 0.0)),
+    LAVariant("MV tilted 35 deg left", mv_tilt_deg=35.0, mv_tilt_axis=(0.0, -1.0, 0.0)),
+)
+
+
+def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0,
+       variant: LAVariant | None = None) -> LAPhantom:
     """Left-atrium phantom: ellipsoidal body, four pulmonary veins, appendage and mitral valve.
 
     Patient LPS frame (x = Left, y = Posterior, z = Superior), mm. The body is an ellipsoid of
@@ -723,6 +819,9 @@ def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhanto
     seed : int
         The construction is deterministic; ``seed`` sub-voxel shifts the contouring grid, so other
         seeds give a different (equally valid) triangulation of the same surface.
+    variant : LAVariant, optional
+        Another anatomy of the family (:data:`LA_VARIANTS`): vein lengths, appendage size, a
+        common left trunk, a right middle vein, the valve's tilt.
 
     Returns
     -------
@@ -746,8 +845,11 @@ def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhanto
             " keep the carinas between the ostia)"
         )
     rng = _rng(seed)
+    variant = variant if variant is not None else LAVariant()
+    if not isinstance(variant, LAVariant):
+        raise OptionError(f"variant={variant!r}; expected an LAVariant")
 
-    tubes = _la_tubes()
+    tubes = _la_tubes(variant.tubes())
     spacing = h / 0.9  # windowed-sinc-smoothed flying edges have mean edge ≈ 0.9 grid spacings
     lo = -_LA_AXES.copy()
     hi = _LA_AXES.copy()
@@ -768,13 +870,15 @@ def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhanto
 
     labels = np.full(V.shape[0], LASC_LABELS["body"], dtype=np.int64)
     for tb in tubes:
+        if tb.name not in LASC_LABELS:  # e.g. a right middle vein: no LASC label, left as body
+            continue
         beyond = (V - tb.center) @ tb.normal > 0.0
         near = (
             _polyline_distance(V, np.vstack([tb.center, tb.knots[1:]])) < _NEIGHBOURHOOD * tb.radius
         )
         labels[beyond & near] = LASC_LABELS[tb.name]
 
-    m_dir = _unit(_LA_MV_DIR)
+    m_dir = variant.mv_direction()
     support = float(np.sqrt(np.sum((_LA_AXES * m_dir) ** 2)))  # distance of the tangent plane
     central = float(np.prod(_LA_AXES)) / support  # central section area / π
     t_mv = support * math.sqrt(1.0 - _LA_MV_RADIUS**2 / central)
@@ -790,7 +894,7 @@ def la(*, closed: bool = False, edge_mm: float = 1.5, seed: int = 0) -> LAPhanto
     drop_v = (labels != LASC_LABELS["body"]) | ((V - mv_center) @ m_dir > 0.0)
     keep = prune_cut(F, ~drop_v[F].any(axis=1), V.shape[0])
     cut = mesh.submesh(keep)
-    _check_surface(cut, n_loops=6, what="open LA phantom")
+    _check_surface(cut, n_loops=5 if variant.common_left_trunk else 6, what="open LA phantom")
     # name every loop as an opened LA does (point array 'ostium', anatomy.OSTIUM_CODES): the
     # longest is the MV, each other one the vein/LAA whose ostium centre is nearest
     code = np.zeros(cut.n_vertices, dtype=np.int32)

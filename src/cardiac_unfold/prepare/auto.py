@@ -134,7 +134,7 @@ def protrusion_tips(mesh: Mesh, *, tip_radius_mm: float = 10.0) -> np.ndarray:
 
 
 def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16,
-                  mirrored_frame: bool = False, finder=None) -> ZeroClick:
+                  mirrored_frame: bool = False, finder=None, mv_plane=None) -> ZeroClick:
     """Find and name the veins and the appendage of a closed LA (module docstring).
 
     Parameters
@@ -149,6 +149,8 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
         Passed to the naming (superior and inferior swap in a left-handed frame).
     finder : OstiumFinder, optional
         Reuse one built for the mesh.
+    mv_plane : Plane, optional
+        The valve, when known (its point names the openings); else found opposite them.
 
     Raises
     ------
@@ -203,11 +205,16 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
         removed |= r.vein_faces
     # the MV opposite the openings (all of them: the LAA is not known yet), then named, then the
     # MV again opposite the veins alone
-    mv = auto_mitral_plane(mesh, removed, C)
-    names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
-    pv = [i for i, n in enumerate(names) if n.name != "LAA"]
-    mv = auto_mitral_plane(mesh, removed, C[pv])
-    names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
+    if mv_plane is not None:
+        # the given plane's point is taken as the valve's centre (LASC's mitralplane.csv, the
+        # phantom's valve); the plane itself may also cross a vein far from it
+        names = name_openings(mv_plane.point, C, mirrored_frame=mirrored_frame)
+    else:
+        mv = auto_mitral_plane(mesh, removed, C)
+        names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
+        pv = [i for i, n in enumerate(names) if n.name != "LAA"]
+        mv = auto_mitral_plane(mesh, removed, C[pv])
+        names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
     found = tuple(
         FoundOpening(n.name, n.confidence, n.reason, tips[i], rings[i])
         for i, n in enumerate(names)

@@ -690,7 +690,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         from cardiac_unfold.prepare.ostia import OstiumFinder
 
         finder = OstiumFinder(base)
-        zc = find_openings(base, mirrored_frame=mirrored_frame, finder=finder)
+        zc = find_openings(base, mirrored_frame=mirrored_frame, finder=finder, mv_plane=mv_plane)
         points = {o.name: o.ring for o in zc.openings if o.name in OPENING_NAMES}
         confidence = {o.name: o.confidence for o in zc.openings}
         extra = [o for o in zc.openings if o.name not in OPENING_NAMES]

@@ -16,8 +16,10 @@ LA phantom; the table is in ``docs/prepare.md``, produced by ``benchmarks/prepar
   others" gives 98–107 mm; 100 mm passes every case and refuses the 122 mm and 147 mm cuts that
   prompted the gate;
 * one vein or appendage cut removes at most :data:`MAX_OSTIUM_AREA_FRACTION` of the surface
-  (checked while cutting, in :func:`~cardiac_unfold.prepare.cut.open_la`; every case of the table
-  passes it; the LAA cut that removed half an atrium is refused);
+  (checked while cutting, in :func:`~cardiac_unfold.prepare.cut.open_la`). Label regions measure
+  1.9–8.0 % per vein or appendage on b002 and Nuñez, 9 % on the phantom and 16.4 % for the
+  family's big appendage (``phantoms.LA_VARIANTS``); 25 % (1.5 × the largest) refuses the LAA cut
+  that removed half an atrium;
 * the opened LA keeps at least :data:`MIN_KEPT_FRACTION` of the input area. Kept shares measured:
   0.43–0.73 (the phantom's and SUM's long veins keep the least); "0.9 × the smallest of the others"
   gives 0.39–0.41. The shipped 0.3 sits below, as a last net: a cut that eats the body is caught
@@ -47,7 +49,7 @@ __all__ = [
 #: Largest perimeter of a vein or appendage ostium, mm.
 MAX_OSTIUM_PERIMETER_MM = 100.0
 #: Largest share of the LA surface one vein or appendage cut may remove.
-MAX_OSTIUM_AREA_FRACTION = 0.15
+MAX_OSTIUM_AREA_FRACTION = 0.25
 #: Smallest share of the input's area an opened LA keeps.
 MIN_KEPT_FRACTION = 0.3
 
