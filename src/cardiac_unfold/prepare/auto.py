@@ -30,7 +30,7 @@ from cardiac_unfold.errors import LandmarkError
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import area_centroid, face_areas
 
-__all__ = ["FoundOpening", "ZeroClick", "find_openings", "protrusion_tips"]
+__all__ = ["FoundOpening", "ZeroClick", "find_openings", "find_appendage", "protrusion_tips"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,3 +220,56 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
         for i, n in enumerate(names)
     )
     return ZeroClick(found, tuple(rejected))
+
+
+def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8,
+                   hole_clearance_mm: float = 3.0):
+    """The appendage of an *open* LA that kept it on its surface (no LAA hole), or None.
+
+    The holes are closed for the search by temporary fans (one vertex at each loop's centroid),
+    so that the geodesic rings do not run into them. Tips (:func:`protrusion_tips`) farther than
+    ``hole_clearance_mm`` from every boundary loop (the vein stubs' rims are tips too) are
+    followed by the geodesic-ring finder, farthest first; the first with a tube or neck stretch
+    (slope ≤ :data:`MAX_TUBE_SLOPE`) and an ostium's size is the appendage (the only protrusion an
+    open LA keeps besides the vein stubs).
+
+    Returns
+    -------
+    OstiumRing or None
+        The ring at the appendage's neck (its ``centroid``, mm, is the appendage's position).
+    """
+    from scipy.spatial import cKDTree
+
+    from cardiac_unfold.errors import MissingDependencyError
+    from cardiac_unfold.mesh.topology import boundary_loops
+    from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
+
+    loops = boundary_loops(mesh.F, mesh.n_vertices)
+    if not loops:
+        return None
+    from cardiac_unfold.unfold.boundary import hole_fans
+
+    n = mesh.n_vertices
+    centres, fans = hole_fans(np.asarray(mesh.V), loops)
+    closed = Mesh(np.concatenate([mesh.V, centres]), np.concatenate([mesh.F, fans]))
+    try:
+        from cardiac_unfold.prepare.ostia import OstiumFinder
+
+        finder = OstiumFinder(closed)
+    except MissingDependencyError:
+        return None
+    V, F = np.asarray(closed.V), np.asarray(closed.F)
+    rim = cKDTree(V[np.concatenate(loops)])
+    A = face_areas(V, F)
+    for t in protrusion_tips(closed, tip_radius_mm=tip_radius_mm)[:max_tips]:
+        if t >= n or rim.query(V[t])[0] < hole_clearance_mm:
+            continue
+        try:
+            ring = finder.find(V[t], name="LAA")
+        except LandmarkError:
+            continue
+        if (_min_slope(ring, finder.sigma_mm) <= MAX_TUBE_SLOPE
+                and 2 * np.pi * ring.radius_mm <= MAX_OSTIUM_PERIMETER_MM
+                and A[ring.vein_faces].sum() <= MAX_OSTIUM_AREA_FRACTION * A.sum()):
+            return ring
+    return None

@@ -78,12 +78,17 @@ def geometric_names(unfold, *, mirrored_frame: bool = False):
         cannot be named (fewer than three openings besides the MV).
     """
     from cardiac_unfold.mesh.geometry import loop_centroid
+    from cardiac_unfold.prepare.auto import find_appendage
     from cardiac_unfold.prepare.naming import name_openings
 
     idx = [i for i, h in enumerate(unfold.holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
     C = np.array([h.centroid_mm for i, h in enumerate(unfold.holes) if i in idx]).reshape(-1, 3)
+    # an appendage kept on the surface (a lobe, not a hole) tells left from right, and that every
+    # hole is a vein
+    laa = find_appendage(unfold.mesh)
     try:
-        named = name_openings(loop_centroid(unfold.V, unfold.rim), C, mirrored_frame=mirrored_frame)
+        named = name_openings(loop_centroid(unfold.V, unfold.rim), C, mirrored_frame=mirrored_frame,
+                              appendage=None if laa is None else laa.centroid)
     except LandmarkError:
         return None
     out: list = [(None, 0.0)] * len(unfold.holes)
