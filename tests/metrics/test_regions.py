@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -66,9 +67,17 @@ def test_sidecar_errors(la, tmp_path):
     bad["LSPV"] = np.asarray(bad["LSPV"]) + 100.0
     with pytest.raises(LandmarkError, match="LSPV .* from the nearest free hole"):
         reg.find_openings(res.mesh, res.uv, named=bad)
-    bare = Mesh(res.V, res.F)  # no sidecar, no 'ostium' or 'autolabels' arrays: no names
+    bare = Mesh(res.V, res.F)  # no sidecar, no 'ostium' or 'autolabels' arrays
     op = reg.find_openings(bare, res.uv)
-    assert op.naming == "none"
+    # named from the holes' geometry (prepare/naming.py), as the sidecar names them
+    assert op.naming == "geometry"
+    for h in op.holes:
+        if h.name is not None:
+            true = min(named, key=lambda k: np.linalg.norm(np.asarray(named[k]) - h.centroid_mm))
+            assert h.name == true
+    # nothing named at all: the frame and the rings say what is missing
+    op = dataclasses.replace(op, naming="none",
+                             holes=tuple(dataclasses.replace(h, name=None) for h in op.holes))
     with pytest.raises(LandmarkError, match="LSPV, LIPV, RSPV, RIPV not named"):
         reg.atrial_frame(res.V, res.F, op)
     with pytest.raises(LandmarkError, match="no pulmonary vein is named"):

@@ -225,11 +225,11 @@ def name_pv_holes_by_position(centroids, *, left_dir, superior_dir) -> list[str]
     C = np.asarray(centroids, dtype=np.float64)
     if C.shape != (4, 3) or not np.isfinite(C).all():
         raise LandmarkError(f"expected 4 vein centroids (4, 3) in mm; got shape {C.shape}")
+    from cardiac_unfold.prepare.naming import best_pairing
+
     left = _unit(left_dir, "left_dir")
     sup = _unit(superior_dir, "superior_dir")
-    pairings = [((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2))]
-    cost = [sum(np.linalg.norm(C[a] - C[b]) for a, b in pr) for pr in pairings]
-    p, q = pairings[int(np.argmin(cost))]
+    (p, q), _ = best_pairing(C)
     if C[list(p)].mean(axis=0) @ left < C[list(q)].mean(axis=0) @ left:
         p, q = q, p
     names = [""] * 4
@@ -428,6 +428,19 @@ def find_openings(
         )
         for i, n in zip(cand, nm):
             names[i] = n
+    else:
+        # nothing names them: the holes' own geometry (prepare/naming.py, as la --layout does)
+        from cardiac_unfold.prepare.naming import name_openings
+
+        cand = [i for i, h in enumerate(raw) if h["perimeter_mm"] >= min_perimeter_mm]
+        if len(cand) >= 3:
+            naming = "geometry"
+            got = name_openings(geometry.loop_centroid(V, rim),
+                                [raw[i]["centroid_mm"] for i in cand])
+            for i, o in zip(cand, got):
+                names[i] = o.name if o.name in OPENING_NAMES else None
+            notes.append("holes named from their geometry (right-handed frame assumed):"
+                         + ", ".join(f" {o.name} {o.confidence:.2f}" for o in got))
     holes = tuple(Opening(name=n, **h) for n, h in zip(names, raw))
     unnamed = [i for i, h in enumerate(holes) if h.name is None]
     if unnamed and naming != "none":

@@ -56,7 +56,7 @@ import numpy as np
 
 from cardiac_unfold.errors import LandmarkError
 
-__all__ = ["OpeningName", "name_openings", "SCALES_MM"]
+__all__ = ["OpeningName", "name_openings", "best_pairing", "SCALES_MM"]
 
 #: Scales of the margins that make each confidence (mm; 0.5 means the margin equals the scale).
 SCALES_MM = {"laa": 4.0, "pairs": 8.0, "side_laa": 8.0, "side_mv": 10.0, "si": 4.0}
@@ -99,9 +99,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / n if n > 1e-12 else v * 0.0
 
 
-def _best_pairing(C: np.ndarray):
+def best_pairing(C: np.ndarray):
     """Best split of 4 points into 2 + 2 (smallest sum of within-pair distances) and the margin
-    (mm) to the second best."""
+    (mm) to the second best: ``((i, j), (k, l)), margin_mm``."""
     D = np.linalg.norm(C[:, None] - C[None], axis=2)
     opts = [((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2))]
     score = [D[p] + D[q] for p, q in opts]
@@ -168,7 +168,7 @@ def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool
             low = hi[rest].min() - hi[i]
             tight = np.inf
             for sub in itertools.combinations(rest, 4):
-                (p, q), _ = _best_pairing(C[list(sub)])
+                (p, q), _ = best_pairing(C[list(sub)])
                 tight = min(tight, np.linalg.norm(C[sub[p[0]]] - C[sub[p[1]]])
                             + np.linalg.norm(C[sub[q[0]]] - C[sub[q[1]]]))
             score[i] = low / SCALES_MM["laa"] - tight / SCALES_MM["pairs"]
@@ -186,14 +186,14 @@ def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool
         # the four that pair best; the others are extra (middle) veins
         best = None
         for sub in itertools.combinations(veins, 4):
-            pr, mg = _best_pairing(C[list(sub)])
+            pr, mg = best_pairing(C[list(sub)])
             D = sum(np.linalg.norm(C[sub[p[0]]] - C[sub[p[1]]]) for p in pr)
             if best is None or D < best[0]:
                 best = (D, sub)
         V4 = list(best[1])
         extra = [i for i in veins if i not in V4]
     if len(V4) == 4:
-        (p, q), margin = _best_pairing(C[V4])
+        (p, q), margin = best_pairing(C[V4])
         g1, g2 = [V4[p[0]], V4[p[1]]], [V4[q[0]], V4[q[1]]]
         pair_conf = _conf(margin, SCALES_MM["pairs"])
     else:  # three veins: the closest two are a pair, the third a common trunk
