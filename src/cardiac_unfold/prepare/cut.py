@@ -551,7 +551,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             points: Mapping | None = None, mv_plane: Plane | None = None, mv_near=None,
             label_array: str = "autolabels", fill_holes_below_mm: float = 15.0,
             max_distance_mm: float = 15.0, snap: bool = True, auto: bool = False,
-            mirrored_frame: bool = False) -> OpenedLA:
+            mirrored_frame: bool = False, mv_fraction: float = 0.70) -> OpenedLA:
     """Open a closed LA surface at the mitral valve, the veins and the appendage.
 
     Parameters
@@ -585,6 +585,10 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
     mirrored_frame : bool
         Zero-click naming: the coordinates are a mirrored (left-handed) frame, so superior and
         inferior swap (:mod:`cardiac_unfold.prepare.naming`).
+    mv_fraction : float
+        Automatic MV: where the plane starts, as a fraction of the body's extent opposite the
+        veins (:func:`cardiac_unfold.prepare.mitral.auto_mitral_plane`; 0.70, leave-one-out in
+        ``docs/prepare.md``).
 
     Returns
     -------
@@ -631,6 +635,8 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             "say where the veins are: --labels (point array 'autolabels'), --pv NAME:X,Y,Z or"
             " --cut NAME:PX,PY,PZ:NX,NY,NZ"
         )
+    if not (np.isfinite(mv_fraction) and 0.0 < mv_fraction < 0.92):
+        raise OptionError(f"mv_fraction={mv_fraction}; expected 0 < mv_fraction < 0.92")
     if not (np.isfinite(fill_holes_below_mm) and fill_holes_below_mm >= 0):
         raise OptionError(f"fill_holes_below_mm={fill_holes_below_mm}; expected >= 0 mm")
     base, topo, ph, actions = _prepared(mesh)
@@ -777,14 +783,14 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         cents = np.asarray([_region_rim_centroid(base, regions[nm], topo, ph) for nm in pv]).reshape(-1, 3)
         mv_method = "mv-auto"
         mvp, mv_reg = None, None
-        for frac in np.arange(0.70, 0.92, 0.03):
+        for frac in np.arange(mv_fraction, 0.92, 0.03):
             cand = auto_mitral_plane(base, vein_union, cents, mv_near=mv_near, fraction=float(frac))
             reg = plane_region(base, cand, exclude=vein_union, _topo=topo, _pairs=ph)
             if not reg.any():
                 break
             if not (_dilate(F, reg, base.n_vertices, 2) & vein_union).any():
                 mvp, mv_reg = cand, reg
-                if frac > 0.70:
+                if frac > mv_fraction:
                     actions.append(f"automatic MV plane moved out to {frac:.2f} of the body extent"
                                    " to clear the vein openings")
                 break
