@@ -106,3 +106,29 @@ def test_sum_zero_click_matches_its_seeds():
         v = int(np.argmin(np.linalg.norm(mesh.V - p, axis=1)))
         on = (mesh.F == v).any(axis=1)
         assert got[nm].ring.vein_faces[on].any(), nm
+
+
+@pytest.mark.parametrize("case", [
+    "lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp",
+    "la_pvi_gap_nunez/data/output_example/mesh_autolabels.vtp",
+])
+def test_real_points_anywhere_along_a_vein_give_one_loop(case):
+    from cardiac_unfold.anatomy import LASC_LABELS
+    from cardiac_unfold.prepare.auto import protrusion_rings, ring_for_point
+    from cardiac_unfold.prepare.ostia import OstiumFinder
+
+    mesh = read_mesh(_needs(case))
+    finder = OstiumFinder(mesh)
+    cand = protrusion_rings(mesh, finder)[:2]
+    lab = np.rint(mesh.point_data["autolabels"]).astype(int)
+    for nm in ("LSPV", "LIPV", "RSPV", "RIPV"):
+        vv = np.flatnonzero(lab == LASC_LABELS[nm])
+        border = vv[np.isin(vv, np.unique(mesh.F[(lab[mesh.F] != LASC_LABELS[nm]).any(axis=1)]))]
+        d = np.asarray(finder._solver.compute_distance_multisource(border.tolist()))[vv]
+        # the far end, half-way, and 3 mm inside the label border (geodesic from the border)
+        picks = [vv[np.argmax(d)], vv[np.argmin(abs(d - d.max() / 2))], vv[np.argmin(abs(d - 3.0))]]
+        cents = [ring_for_point(mesh, finder, mesh.V[v], name=nm, candidates=cand)[0].centroid
+                 for v in picks]
+        assert max(np.linalg.norm(a - b) for a in cents for b in cents) < 3.0, nm
+        # and that loop lies at the vein's label border (its centre within 5 mm of the border's)
+        assert np.linalg.norm(cents[0] - mesh.V[border].mean(axis=0)) < 5.0, nm

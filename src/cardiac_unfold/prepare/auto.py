@@ -157,42 +157,14 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
     LandmarkError
         Fewer than three vein-like protrusions: the LA cannot be opened without help.
     """
-    from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
     from cardiac_unfold.prepare.mitral import auto_mitral_plane
     from cardiac_unfold.prepare.naming import name_openings
     from cardiac_unfold.prepare.ostia import OstiumFinder
 
     finder = finder if finder is not None else OstiumFinder(mesh)
-    V, F = np.asarray(mesh.V), np.asarray(mesh.F)
-    A = face_areas(V, F)
-    covered = np.zeros(V.shape[0], dtype=bool)
-    rings, tips, rejected = [], [], []
-    for t in protrusion_tips(mesh, tip_radius_mm=tip_radius_mm)[:max_tips]:
-        if covered[t]:
-            continue
-        where = "(" + ", ".join(f"{x:.1f}" for x in V[t]) + ")"
-        try:
-            ring = finder.find(V[t], name="protrusion")
-        except LandmarkError:
-            rejected.append(f"tip {where}: no tube opening into the body")
-            continue
-        per = 2 * np.pi * ring.radius_mm
-        s_min = _min_slope(ring, finder.sigma_mm)
-        if s_min > MAX_TUBE_SLOPE:
-            rejected.append(f"tip {where}: widens like a cap all the way (slope {s_min:.2f} >"
-                            f" {MAX_TUBE_SLOPE}: a bulge of the body, not a vein)")
-            continue
-        frac = float(A[ring.vein_faces].sum() / A.sum())
-        if per > MAX_OSTIUM_PERIMETER_MM or frac > MAX_OSTIUM_AREA_FRACTION:
-            rejected.append(f"tip {where}: ring {per:.0f} mm, {100 * frac:.0f}% of the surface"
-                            " (a bulge of the body)")
-            continue
-        vein_v = np.unique(F[ring.vein_faces])
-        if covered[vein_v].mean() > 0.5:
-            continue
-        covered[vein_v] = True
-        rings.append(ring)
-        tips.append(V[t].copy())
+    tips, rings, rejected = protrusion_rings(mesh, finder, tip_radius_mm=tip_radius_mm,
+                                             max_tips=max_tips)
+    F = np.asarray(mesh.F)
     if len(rings) < 3:
         raise LandmarkError(
             f"zero-click found {len(rings)} vein-like protrusion(s) on the closed LA (at least three"
@@ -273,3 +245,93 @@ def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8
                 and A[ring.vein_faces].sum() <= MAX_OSTIUM_AREA_FRACTION * A.sum()):
             return ring
     return None
+
+
+def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tips: int = 16):
+    """The protrusions of a closed LA that are veins or the appendage, each with its ostium ring.
+
+    Steps 1–2 of the module docstring (no naming).
+
+    Returns
+    -------
+    tips : list of (3,) float64, mm
+    rings : list of OstiumRing
+    rejected : list of str
+        Tips not taken, and why.
+    """
+    from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
+
+    V, F = np.asarray(mesh.V), np.asarray(mesh.F)
+    A = face_areas(V, F)
+    covered = np.zeros(V.shape[0], dtype=bool)
+    rings, tips, rejected = [], [], []
+    for t in protrusion_tips(mesh, tip_radius_mm=tip_radius_mm)[:max_tips]:
+        if covered[t]:
+            continue
+        where = "(" + ", ".join(f"{x:.1f}" for x in V[t]) + ")"
+        try:
+            ring = finder.find(V[t], name="protrusion")
+        except LandmarkError:
+            rejected.append(f"tip {where}: no tube opening into the body")
+            continue
+        per = 2 * np.pi * ring.radius_mm
+        s_min = _min_slope(ring, finder.sigma_mm)
+        if s_min > MAX_TUBE_SLOPE:
+            rejected.append(f"tip {where}: widens like a cap all the way (slope {s_min:.2f} >"
+                            f" {MAX_TUBE_SLOPE}: a bulge of the body, not a vein)")
+            continue
+        frac = float(A[ring.vein_faces].sum() / A.sum())
+        if per > MAX_OSTIUM_PERIMETER_MM or frac > MAX_OSTIUM_AREA_FRACTION:
+            rejected.append(f"tip {where}: ring {per:.0f} mm, {100 * frac:.0f}% of the surface"
+                            " (a bulge of the body)")
+            continue
+        vein_v = np.unique(F[ring.vein_faces])
+        if covered[vein_v].mean() > 0.5:
+            continue
+        covered[vein_v] = True
+        rings.append(ring)
+        tips.append(V[t].copy())
+    return tips, rings, rejected
+
+
+def ring_for_point(mesh: Mesh, finder, point, *, name: str, max_distance_mm: float = 15.0,
+                   candidates=None):
+    """The ostium of the vein (or appendage) a point lies on, the same wherever along it.
+
+    The vein is the protrusion (:func:`protrusion_rings`) whose cut-off side holds the point's
+    nearest vertex, and its ostium is the ring found from that protrusion's far end: so a point
+    at the far end, half-way or just inside the ostium gives one and the same loop. When no
+    protrusion holds the point (e.g. on the antrum just outside the ring), the protrusion whose
+    ring centre is nearest (within its radius + 5 mm) is taken; else the rings are grown from the
+    point itself (:meth:`~cardiac_unfold.prepare.ostia.OstiumFinder.find`).
+
+    Parameters
+    ----------
+    candidates : (tips, rings), optional
+        :func:`protrusion_rings` of the mesh, when computed already (reused for every vein).
+
+    Returns
+    -------
+    (OstiumRing, str)
+        The ring and how it was found: ``"vein"`` (its protrusion) or ``"point"``.
+
+    Raises
+    ------
+    LandmarkError
+        The point is too far from the surface, or no ostium is found.
+    """
+    p = np.asarray(point, dtype=np.float64).reshape(-1)
+    V, F = np.asarray(mesh.V), np.asarray(mesh.F)
+    seed = int(finder._tree.query(p)[1])
+    if np.linalg.norm(V[seed] - p) > max_distance_mm:
+        return finder.find(p, name=name, max_distance_mm=max_distance_mm), "point"  # raises
+    tips, rings = candidates if candidates is not None else protrusion_rings(mesh, finder)[:2]
+    at_seed = (F == seed).any(axis=1)
+    holding = [r for r in rings if r.vein_faces[at_seed].any()]
+    if holding:
+        A = face_areas(V, F)
+        return min(holding, key=lambda r: A[r.vein_faces].sum()), "vein"
+    near = [r for r in rings if np.linalg.norm(r.centroid - p) < r.radius_mm + 5.0]
+    if near:
+        return min(near, key=lambda r: np.linalg.norm(r.centroid - p)), "vein"
+    return finder.find(p, name=name, max_distance_mm=max_distance_mm), "point"

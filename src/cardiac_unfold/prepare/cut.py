@@ -709,21 +709,25 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         if missing:
             actions.append(f"zero-click: no {', '.join(missing)} found")
     if points:
+        from cardiac_unfold.prepare.auto import protrusion_rings, ring_for_point
         from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
         from cardiac_unfold.prepare.ostia import OstiumFinder
 
         if finder is None:
             finder = OstiumFinder(base)
+        candidates = None
         for nm, p in points.items():
-            ring = p if hasattr(p, "vein_faces") else finder.find(p, name=nm,
-                                                                 max_distance_mm=max_distance_mm)
+            if hasattr(p, "vein_faces"):
+                ring = p
+            else:
+                if candidates is None:  # the veins' own rings, once for all the points
+                    candidates = protrusion_rings(base, finder)[:2]
+                ring, found = ring_for_point(base, finder, p, name=nm,
+                                             max_distance_mm=max_distance_mm, candidates=candidates)
+                if found == "point":
+                    actions.append(f"{nm}: ostium grown from the given point (no vein-like"
+                                   " protrusion holds it)")
             per = 2 * np.pi * ring.radius_mm
-            if per > MAX_OSTIUM_PERIMETER_MM:
-                ring = _retry_from_tip(base, finder, ring, nm) or ring
-                per = 2 * np.pi * ring.radius_mm
-                if per <= MAX_OSTIUM_PERIMETER_MM:
-                    actions.append(f"{nm}: ostium found again from the vein's far end (the rings"
-                                   " from the given point ran into the body)")
             if per > MAX_OSTIUM_PERIMETER_MM:
                 raise LandmarkError(
                     f"the {nm} ostium found from its point is {per:.0f} mm around (a vein or"
@@ -920,28 +924,6 @@ def _dilate(F: np.ndarray, faces: np.ndarray, n_vertices: int, rings: int = 1) -
         vmask[F[out].ravel()] = True
         out = vmask[F].any(axis=1)
     return out
-
-
-def _retry_from_tip(mesh: Mesh, finder, ring, name: str):
-    """A ring too wide to be an ostium: the point was where the rings could not tell the vein
-    from the body (e.g. near the end of a short stub). Start again from the farthest tip of what
-    that ring cut off (the vein's far end, as zero-click does) and keep the new ring if it is an
-    ostium's size and still cuts off the given point's vertex. None otherwise."""
-    from cardiac_unfold.errors import LandmarkError
-    from cardiac_unfold.prepare.auto import protrusion_tips
-
-    side = np.zeros(mesh.n_vertices, dtype=bool)
-    side[mesh.F[ring.vein_faces].ravel()] = True
-    tips = [t for t in protrusion_tips(mesh) if side[t]]
-    for t in tips[:3]:
-        try:
-            new = finder.find(mesh.V[t], name=name)
-        except LandmarkError:
-            continue
-        seed_faces = (mesh.F == ring.seed_vertex).any(axis=1)
-        if new.radius_mm < ring.radius_mm and new.vein_faces[seed_faces].any():
-            return new
-    return None
 
 
 def _region_rim_length(mesh: Mesh, region: np.ndarray, topo: EdgeTopology,
