@@ -114,3 +114,17 @@ def test_real_las_in_standard_layout(shared_data, rel, mv):
     assert lay.quadrants_ok, lay.vein_uv_mm
     assert res.n_flipped == 0
     assert sorted(n for n in hole_names(res) if n) == ["LAA", "LIPV", "LSPV", "RIPV", "RSPV"]
+
+
+def test_inward_faces_still_converge(opened):
+    # faces pointing inward mirror the map (epi view kept); moving the start must then turn it the
+    # other way, or the rotation never converges (found on the shape-cohort LAs)
+    _, op = opened
+    inward = op.mesh.replace(F=op.mesh.F[:, ::-1])
+    res, lay = unfold_la_standard(inward)
+    _, lay_out = unfold_la_standard(op.mesh)
+    assert res.orientation == "inward"
+    # as close as the outward mesh gets (the square is nearly, not exactly, a rotation of the
+    # start: both stop within a few degrees); before the fix the inward one ended ~90° off
+    assert lay.quadrants_ok
+    assert abs(lay.rotation_residual_deg) <= abs(lay_out.rotation_residual_deg) + 1.0

@@ -283,8 +283,10 @@ def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4,
     n = 1 + int(mirrored)
     phi = _rotation_needed(vuv, view)
     while abs(np.degrees(phi)) > tol_deg and n < max_iter + int(mirrored):
-        # the endo solve mirrors the map, so moving the start turns it the other way
-        turn = -phi if solve_view == "epi" else phi
+        # a mirrored map (the endo view, or faces pointing inward) turns the other way when the
+        # start moves along the rim
+        flipped = (res.orientation == "inward") != (solve_view == "endo")
+        turn = phi if flipped else -phi
         start = _rim_vertex_at_fraction(res.V, res.rim, turn / (2 * np.pi))
         res = unfold_la(mesh, start_xyz=res.V[start], view=solve_view, **unfold_kw)
         n += 1
