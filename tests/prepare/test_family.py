@@ -83,18 +83,24 @@ def test_rigid_motion_and_mirror_image(seed):
             assert np.linalg.norm(got[nm] - (o.center @ M.T + t)) < 5.0, (mirror, nm)
 
 
-@pytest.mark.parametrize("name", ["standard", "long veins (25 mm)"])
+@pytest.mark.parametrize("name", ["standard", "stub veins (2 mm)", "long veins (25 mm)"])
 def test_points_anywhere_along_a_vein_give_the_same_ostium(name):
+    from cardiac_unfold.prepare.auto import protrusion_rings, ring_for_point
+
     v = VARIANTS[name]
     ph, mesh = _build(v)
     finder = OstiumFinder(mesh)
+    cand = protrusion_rings(mesh, finder)[:2]
     length = v.vein_length_mm or 14.0
     for nm in PV:
         o = ph.ostia[nm]
-        # in the lumen 3 mm past the ostium, half-way, and on the far end's cap
+        # in the lumen 3 mm past the ostium, half-way, and on the far end's cap (a 2 mm stub's
+        # "3 mm past" is already on its cap)
         pts = [o.center + 3.0 * o.normal, o.center + 0.5 * length * o.normal,
                o.center + (length + o.radius_mm) * o.normal]
-        cents = [finder.find(p, name=nm).centroid for p in pts]
+        rings = [ring_for_point(mesh, finder, p, name=nm, candidates=cand)[0] for p in pts]
+        assert all(np.linalg.norm(r.centroid - o.center) < 5.0 for r in rings), nm
+        cents = [r.centroid for r in rings]
         spread = max(np.linalg.norm(a - b) for a in cents for b in cents)
         assert spread < 3.0, (nm, spread)
 
