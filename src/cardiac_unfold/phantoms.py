@@ -68,6 +68,8 @@ __all__ = [
     "square",
     "la",
     "lv_rv",
+    "lv_rv_deformed",
+    "DeformedLVRVPhantom",
     "aha_segments",
     "make_phantom",
     "get",
@@ -1190,6 +1192,266 @@ def lv_rv(
         true_segments_17=seg17,
         near_border=near,
     )
+
+
+@dataclass(frozen=True, eq=False)
+class DeformedLVRVPhantom(LVRVPhantom):
+    """An :class:`LVRVPhantom` with a tilted basal rim, a bent long axis and/or a valve cap.
+
+    The truth arrays (``angle_deg``, ``height_fraction``, the segments, ``near_border``) are
+    intrinsic coordinates: the angle about the centre curve in its normal plane from the
+    (parallel-transported) septal direction, and the height along the centre curve (its arc
+    length; for a straight LV the height along the axis) divided by L, the apex-to-mitral-centre
+    length. As in the AHA model, the rings are cut by planes perpendicular to the axis at L/3 and
+    2L/3; on the high side of a tilted rim the basal ring reaches heights above L
+    (``height_fraction`` > 1, up to ``rim_height_fraction`` at that angle). Cap vertices
+    (``closed``) have segment 0 and ``near_border`` True: they are not on the bull's-eye.
+
+    Extra attributes
+    ----------------
+    rim_tilt_deg, rim_tilt_toward_deg : float, degrees
+        The rim plane is tilted by ``rim_tilt_deg`` about the axis perpendicular to the direction
+        ``rim_tilt_toward_deg`` (angle about a from s), rising toward that direction.
+    bend_deg, bend_toward_deg : float, degrees
+        The centre line is a circular arc of length L turning by ``bend_deg`` toward the
+        direction ``bend_toward_deg`` (angle about a from s at the apex).
+    closed : bool
+        A flat valve cap (rings of vertices in the rim plane) closes the base.
+    n_cap_vertices : int
+        Cap vertices (the last ones of ``lv``).
+    rim_height_fraction : (n_lv,) float64
+        Height of the rim at each vertex's angle, divided by L (1 for a flat rim).
+    centre_curve : (k, 3) float64, mm
+        The true centre line, apex → base, sampled evenly by arc length.
+    """
+
+    rim_tilt_deg: float = 0.0
+    rim_tilt_toward_deg: float = 0.0
+    bend_deg: float = 0.0
+    bend_toward_deg: float = 0.0
+    closed: bool = False
+    n_cap_vertices: int = 0
+    rim_height_fraction: np.ndarray = field(default=None, repr=False)
+    centre_curve: np.ndarray = field(default=None, repr=False)
+    _b: float = field(default=0.0, repr=False)
+    _c: float = field(default=0.0, repr=False)
+
+    def _unbend(self, P: np.ndarray) -> np.ndarray:
+        """Straight-phantom coordinates (apex origin, a = +z) of points of the bent shape."""
+        a, d, dp = _bend_frame(self.bend_toward_deg)
+        if self.bend_deg == 0.0:
+            return P
+        kappa = math.radians(self.bend_deg) / self.length_mm
+        X, Z, W = P @ d, P @ a, P @ dp
+        z = np.arctan2(Z, 1.0 / kappa - X) / kappa
+        u = 1.0 / kappa - np.hypot(1.0 / kappa - X, Z)
+        return z[:, None] * a + u[:, None] * d + W[:, None] * dp
+
+    def angles_heights(self, P) -> tuple[np.ndarray, np.ndarray]:
+        """Intrinsic angle (degrees, about the centre curve from the septal direction) and height
+        fraction (arc length along the centre curve / L) of points ``(k, 3)`` mm."""
+        Q = self._unbend(np.asarray(P, dtype=np.float64) - self.apex)
+        s_dir, ant = np.array([-1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+        alpha = np.degrees(np.arctan2(Q @ ant, Q @ s_dir))
+        return alpha, Q[:, 2] / self.length_mm
+
+    def true_radius(self) -> np.ndarray:
+        """The bull's-eye radius each LV vertex should get (AHA planes, rim at 1): the height
+        fraction up to 2/3, then the basal ring stretched per angle onto [2/3, 1]."""
+        e, er = self.height_fraction, self.rim_height_fraction
+        k = 2.0 / 3.0
+        return np.where(e <= k, e, k + (1.0 - k) * (e - k) / (er - k))
+
+
+def _bend_frame(toward_deg: float):
+    """a = +z, d = the bending direction (angle about a from s = −x; a × s = −y), d⊥ = a × d."""
+    a = np.array([0.0, 0.0, 1.0])
+    b = math.radians(toward_deg)
+    d = math.cos(b) * np.array([-1.0, 0.0, 0.0]) + math.sin(b) * np.array([0.0, -1.0, 0.0])
+    return a, d, np.cross(a, d)
+
+
+def _tilted_rim_height(alpha, L, b, c, tilt_deg, toward_deg):
+    """Height z_rim(α) where the plane z = L + tan(τ)·ρ·cos(α − α_t) meets the spheroid
+    r(z) = b·sqrt(1 − ((z − c)/c)²); α about a from s. Fixed-point iteration (contraction:
+    tan τ · |dr/dz| < 0.1 near the base for τ ≤ 30°)."""
+    alpha = np.asarray(alpha, dtype=np.float64)
+    if tilt_deg == 0.0:
+        return np.full(alpha.shape, float(L))
+    k = math.tan(math.radians(tilt_deg)) * np.cos(alpha - math.radians(toward_deg))
+    z = np.full(alpha.shape, float(L))
+    for _ in range(60):
+        z = L + k * b * np.sqrt(np.clip(1.0 - ((z - c) / c) ** 2, 0.0, None))
+    return z
+
+
+def lv_rv_deformed(
+    *,
+    rim_tilt_deg: float = 0.0,
+    rim_tilt_toward_deg: float = 150.0,
+    bend_deg: float = 0.0,
+    bend_toward_deg: float = 180.0,
+    closed: bool = False,
+    n_vertices: int = 6000,
+    seed: int = 0,
+    **kw,
+) -> DeformedLVRVPhantom:
+    """The LV+RV phantom of :func:`lv_rv` with a tilted basal rim, a bent axis, a valve cap.
+
+    * **Tilt** (``rim_tilt_deg`` in [0, 35]): every LV vertex slides along its meridian on the
+      same spheroid, height z → z · z_rim(α) / L, so the rim lands exactly on the plane
+      z = L + tan(τ)·ρ·cos(α − α_t) (a mitral annulus tilted by τ, higher toward α_t, meeting
+      the axis at height L). The RV is unchanged. The true rings are the AHA planes z = L/3,
+      2L/3 (the basal ring runs up to the rim at each angle).
+    * **Bend** (``bend_deg`` in [0, 40]): the straight centre line becomes a circular arc of the
+      same length L, turning by ``bend_deg`` toward ``bend_toward_deg``; every point keeps its
+      offset in the normal plane (bending, an isometry of the centre line and the normal planes).
+      LV and RV are bent together. Arc length along the centre curve is the old height.
+    * **Closed** (``closed``): a flat cap in the rim plane, rings of vertices every ~one edge,
+      closes the base (the LV is then a closed surface, as contoured from a label volume).
+
+    Other keywords go to :func:`lv_rv`. Apex at the origin; ``long_axis`` is the unit chord
+    apex → rim centroid, ``septum_dir`` the septal direction at the apex made perpendicular to it.
+
+    Examples
+    --------
+    >>> ph = lv_rv_deformed(rim_tilt_deg=20.0, n_vertices=1500)
+    >>> float(np.ptp(ph.lv.V[ph.lv.V[:, 2] > 60, 2])) > 15  # the rim is no longer flat
+    True
+    """
+    tilt = float(rim_tilt_deg)
+    bend = float(bend_deg)
+    if not 0.0 <= tilt <= 35.0:
+        raise OptionError(f"rim_tilt_deg={rim_tilt_deg!r}; expected 0 to 35 degrees")
+    if not 0.0 <= bend <= 40.0:
+        raise OptionError(f"bend_deg={bend_deg!r}; expected 0 to 40 degrees")
+    base = lv_rv(n_vertices=n_vertices, seed=seed, **kw)
+    L = base.length_mm
+    rb = float(np.linalg.norm(base.lv.V[np.argmax(base.lv.V[:, 2]), :2]))
+    c = 0.8 * L
+    b = rb / math.sqrt(1.0 - 0.25**2)
+    V = base.lv.V.copy()
+    F = base.lv.F.copy()
+    al = np.radians(base.angle_deg)
+    eta = base.height_fraction.copy()
+    rim = boundary_loops(F, V.shape[0])[0]
+    # tilt: slide along the meridian, z -> z * z_rim(alpha) / L (rim vertices exactly on it)
+    rim_eta = _tilted_rim_height(al, L, b, c, tilt, rim_tilt_toward_deg) / L
+    z_new = eta * rim_eta * L
+    eta = z_new / L
+    h = 0.5 * (base.anterior_insertion_deg - base.inferior_insertion_deg)
+    off = 0.5 * (base.anterior_insertion_deg + base.inferior_insertion_deg)
+    cap_f = base.apex_cap_fraction
+    seg16, seg17 = (
+        aha_segments(
+            base.angle_deg, eta, insertion_half_angle_deg=h, insertion_offset_deg=off,
+            apex_cap_fraction=cap_f, n_segments=n,
+        )
+        for n in (16, 17)
+    )
+    near = _near_border(base.angle_deg, eta, h, off, cap_f)
+    r_new = b * np.sqrt(np.clip(1.0 - ((z_new - c) / c) ** 2, 0.0, None))
+    sdir, ant = np.array([-1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    V = (r_new * np.cos(al))[:, None] * sdir + (r_new * np.sin(al))[:, None] * ant
+    V[:, 2] = z_new
+    n_cap = 0
+    if closed:
+        P = V[rim]
+        ctr = P.mean(axis=0)
+        edge = float(np.median(np.linalg.norm(np.diff(P, axis=0), axis=1)))
+        n_rings = max(2, int(np.ceil(float(np.linalg.norm(P - ctr, axis=1).mean()) / edge)))
+        m = rim.size
+        rings = [rim]
+        newV = []
+        nxt = V.shape[0]
+        for k in range(n_rings - 1, 0, -1):  # inner rings, same number of vertices, shrinking
+            f = k / n_rings
+            newV.append(ctr + f * (P - ctr))
+            rings.append(np.arange(nxt, nxt + m))
+            nxt += m
+        newV.append(ctr[None])
+        centre = nxt
+        Fc = []
+        for r0, r1 in zip(rings[:-1], rings[1:]):
+            j = np.arange(m)
+            Fc += [np.stack([r0[j], r0[(j + 1) % m], r1[j]], 1),
+                   np.stack([r0[(j + 1) % m], r1[(j + 1) % m], r1[j]], 1)]
+        last = rings[-1]
+        j = np.arange(m)
+        Fc.append(np.stack([last[j], last[(j + 1) % m], np.full(m, centre)], 1))
+        Fc = np.vstack(Fc)
+        V = np.vstack([V, *newV])
+        n_cap = V.shape[0] - base.lv.n_vertices
+        # the cap's orientation: consistent with the wall across the rim edges
+        F = np.vstack([F, Fc])
+        if signed_volume(V, F) < 0 or not _consistent(F):
+            F = np.vstack([base.lv.F, Fc[:, ::-1]])
+        seg16 = np.r_[seg16, np.zeros(n_cap, dtype=np.int64)]
+        seg17 = np.r_[seg17, np.zeros(n_cap, dtype=np.int64)]
+        near = np.r_[near, np.ones(n_cap, dtype=bool)]
+        al = np.r_[al, np.zeros(n_cap)]
+        eta = np.r_[eta, np.ones(n_cap)]
+        rim_eta = np.r_[rim_eta, np.ones(n_cap)]
+    Vr = base.rv.V.copy()
+    a, d, dp = _bend_frame(bend_toward_deg)
+    if bend > 0.0:
+        kappa = math.radians(bend) / L
+
+        def bent(P):
+            z, u, w = P @ a, P @ d, P @ dp
+            c_ = ((1 - np.cos(kappa * z)) / kappa)[:, None] * d + (np.sin(kappa * z) / kappa)[:, None] * a
+            N = np.cos(kappa * z)[:, None] * d - np.sin(kappa * z)[:, None] * a
+            return c_ + u[:, None] * N + w[:, None] * dp
+
+        V, Vr = bent(V), bent(Vr)
+        zs = np.linspace(0.0, L, 201)
+        curve = bent(zs[:, None] * a)
+    else:
+        curve = np.linspace(0.0, L, 201)[:, None] * a
+    pd = {"true_aha_16": seg16, "true_aha_17": seg17, "near_aha_border": near}
+    lv = Mesh(V, F, point_data=pd)
+    rv = base.rv.replace(V=Vr)
+    rim_c = V[rim].mean(axis=0)
+    chord = _unit(rim_c)
+    s_perp = _unit(sdir - (sdir @ chord) * chord)
+    return DeformedLVRVPhantom(
+        lv=lv,
+        rv=rv,
+        apex=np.zeros(3),
+        base_center=rim_c,
+        long_axis=chord,
+        septum_dir=s_perp,
+        anterior_dir=np.cross(chord, s_perp),
+        anterior_insertion_deg=base.anterior_insertion_deg,
+        inferior_insertion_deg=base.inferior_insertion_deg,
+        length_mm=L,
+        apex_cap_fraction=base.apex_cap_fraction,
+        angle_deg=np.degrees(al),
+        height_fraction=eta,
+        true_segments_16=seg16,
+        true_segments_17=seg17,
+        near_border=near,
+        rim_tilt_deg=tilt,
+        rim_tilt_toward_deg=float(rim_tilt_toward_deg),
+        bend_deg=bend,
+        bend_toward_deg=float(bend_toward_deg),
+        closed=bool(closed),
+        n_cap_vertices=n_cap,
+        rim_height_fraction=_frozen(rim_eta),
+        centre_curve=_frozen(curve),
+        _b=b,
+        _c=c,
+    )
+
+
+def _consistent(F: np.ndarray) -> bool:
+    return bool(nonmanifold_edges(F).size == 0 and _orientation_ok(F))
+
+
+def _orientation_ok(F: np.ndarray) -> bool:
+    from cardiac_unfold.mesh.topology import face_adjacency
+
+    return bool(face_adjacency(F)[1].all())
 
 
 def _radial_flux(V: np.ndarray, F: np.ndarray) -> float:

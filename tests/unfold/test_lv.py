@@ -364,8 +364,15 @@ def _area_shares_ok(res):
     # sectors shrink with the measured septum (≈ 100° instead of 120° between the insertions of
     # an endocardial RV: × 5/6) and the apical septum further with the narrowing RV apex, so:
     # basal/mid 3.5–9 %, apical 13/15/16 3.5–9.5 %, apical septal 14 1.5–9 %, apex cap 1–5 %.
-    assert ((share[:12] > 3.5) & (share[:12] < 9.0)).all(), share
-    assert ((share[[12, 14, 15]] > 3.5) & (share[[12, 14, 15]] < 9.5)).all(), share
+    # The mid septal pair (8, 9) sits where the septum is both narrowest (~100°) and flattened
+    # toward the RV, so less wall per degree: with the apex–mitral long axis geo2 gives 3.9 and
+    # 3.3 % (3.0 % allowed there, the free-wall mid segments 7 and 12 grow to 8.2–8.6 %).
+    lo = np.full(12, 3.5)
+    lo[[7, 8]] = 3.0
+    assert ((share[:12] > lo) & (share[:12] < 9.0)).all(), share
+    # without segment 17 the apical cap's 3–5 % is shared by the four apical segments (+≈1 %)
+    hi = 9.5 if res.segments == 17 else 10.5
+    assert ((share[[12, 14, 15]] > 3.5) & (share[[12, 14, 15]] < hi)).all(), share
     assert 1.5 < share[13] < 9.0, share
     if res.segments == 17:
         assert 1.0 < share[16] < 5.0, share

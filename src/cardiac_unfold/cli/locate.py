@@ -22,7 +22,8 @@ Move points between an unfolded surface and its 2D map.
                  point to the surface, mm) and face (the triangle index). The nearest point is
                  the exact closest point on the triangles, not the nearest vertex.
   --uv IN.csv    map points, header u,v. OUT.csv adds x,y,z (mm) and face; a point outside
-                 the map (or in a hole) gets empty x,y,z and face -1.
+                 the map (or in a hole) gets empty x,y,z and face -1, and so does a point on a
+                 folded triangle of the map (a warning says how many).
 
 UNFOLD is an output of 'cardiac-unfold la' (point array uv, mm) or 'lv' (point array bullseye,
 the unit disc); --map-array names another 2D point array. Columns may come in any order, with
@@ -211,7 +212,16 @@ def run(args) -> int:
             "face": [str(f) for f in face.tolist()],
         }
     else:
-        xyz, face = um.to_xyz(vals)
+        res = um.to_xyz(vals)
+        xyz, face = res.xyz, res.face
+        if res.on_fold.any():
+            warnings.warn(
+                f"{int(res.on_fold.sum())} of {len(face)} map points lie on the map's"
+                f" {int(um.folded.sum())} folded triangles, where a map position stands for more"
+                " than one surface point: refused (empty x,y,z and face -1)",
+                CardiacUnfoldWarning,
+                stacklevel=2,
+            )
         new = {
             "x": _fmt(xyz[:, 0]),
             "y": _fmt(xyz[:, 1]),

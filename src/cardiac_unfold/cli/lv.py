@@ -228,9 +228,15 @@ def run(args) -> int:
             d["segment_statistics"] = res.statistics(values)
         write_json(args.json, d)
     n_valid = int(res.section_valid.sum())
+    cap = (
+        f"; closed LV: valve cap of {res.valve_cap_faces} triangles ({res.valve_cap_area_mm2:.0f}"
+        " mm²) cut off first"
+        if res.valve_cap_faces
+        else ""
+    )
     print(
         f"wrote {args.output}: {res.mesh.n_vertices} vertices, AHA {res.segments} segments;"
         f" apex-mitral {res.mm_per_unit:.1f} mm, RV insertions from {n_valid}"
-        f" of {res.section_valid.size} sections"
+        f" of {res.section_valid.size} sections; {res.n_flipped} flipped triangles{cap}"
     )
     return 0

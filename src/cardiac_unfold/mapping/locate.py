@@ -56,7 +56,7 @@ from scipy.spatial import cKDTree
 from cardiac_unfold.errors import MeshError, OptionError, require
 from cardiac_unfold.mapping.transfer import interpolate
 from cardiac_unfold.mesh.core import Mesh, as_faces, as_points, as_vertices
-from cardiac_unfold.mesh.geometry import face_areas
+from cardiac_unfold.mesh.geometry import face_areas, flipped_faces
 
 __all__ = [
     "SurfaceHit",
@@ -169,11 +169,14 @@ class XYZMapping:
     xyz : (k, 3) float64, mm
         Surface point; NaN where ``face`` is −1 (outside the map).
     face : (k,) int64
-        Triangle containing the map point; −1 outside the map or in a hole.
+        Triangle containing the map point; −1 outside the map, in a hole or on a fold.
+    on_fold : (k,) bool
+        Points refused because a folded triangle of the map covers them.
     """
 
     xyz: np.ndarray
     face: np.ndarray
+    on_fold: np.ndarray | None = None
 
     def __iter__(self):
         return iter((self.xyz, self.face))
@@ -1033,8 +1036,18 @@ class UnfoldMap:
         uv = interpolate(self.uv, self.F, hit.face, hit.bary)
         return UVMapping(uv=uv, face=hit.face, distance_mm=hit.distance_mm)
 
+    @cached_property
+    def folded(self) -> np.ndarray:
+        """(m,) bool: the map's folded triangles (orientation against the majority,
+        :func:`cardiac_unfold.mesh.geometry.flipped_faces`)."""
+        return flipped_faces(self.uv, self.F)
+
     def to_xyz(self, uv) -> XYZMapping:
         """Surface point (mm) at each map position.
+
+        Where the map is folded, a 2D position is covered by more than one piece of the surface
+        and the answer would be a guess: a position inside any folded triangle is refused
+        (NaN, face −1), like one outside the map.
 
         Parameters
         ----------
@@ -1044,7 +1057,18 @@ class UnfoldMap:
         Returns
         -------
         XYZMapping
-            ``xyz`` (k, 3) in mm (NaN outside the map) and ``face`` (k,), −1 outside.
+            ``xyz`` (k, 3) in mm (NaN outside the map or on a fold) and ``face`` (k,), −1 there.
         """
         hit = self.planar.locate(uv)
-        return XYZMapping(xyz=interpolate(self.V, self.F, hit.face, hit.bary), face=hit.face)
+        face, bary = hit.face, hit.bary
+        on_fold = np.zeros(face.shape, dtype=bool)
+        if self.folded.any():
+            on_fold = self._fold_locator.locate(uv).face >= 0
+            face = np.where(on_fold, -1, face)
+            bary = np.where(on_fold[:, None], np.nan, bary)
+        xyz = interpolate(self.V, self.F, face, bary)
+        return XYZMapping(xyz=xyz, face=face, on_fold=on_fold)
+
+    @cached_property
+    def _fold_locator(self) -> PlanarLocator:
+        return PlanarLocator(self.uv, self.F[self.folded])

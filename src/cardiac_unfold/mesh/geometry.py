@@ -138,3 +138,15 @@ def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None)
     a, b, c = corners(V, F)
     tri_centroids = (a + b + c) / 3.0
     return (A[:, None] * tri_centroids).sum(axis=0) / max(A.sum(), np.finfo(float).tiny)
+
+
+def flipped_faces(uv: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Folded triangles of a 2D map ``uv (n, 2)``: ``(m,) bool``, True where the triangle's
+    orientation is against the map's majority (the sign of the total signed area, so a map
+    mirrored as a whole has no folds). Triangles of (numerically) zero 2D area, below 1e-14 of
+    the mean, are not counted: they have no orientation."""
+    a2 = face_areas(uv, F)
+    m = max(F.shape[0], 1)
+    tot = float(np.abs(a2).sum())
+    sign = 1.0 if a2.sum() >= 0 else -1.0
+    return (a2 * sign < 0) & (np.abs(a2) > 1e-14 * tot / m)

@@ -59,7 +59,8 @@ nomenclature for tomographic imaging of the heart. Circulation 105(4):539–542,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -70,10 +71,91 @@ from scipy.spatial import cKDTree
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError
 from cardiac_unfold.mesh import geometry, topology
 from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.unfold import aha
 
 RADIUS_MODES = ("arclength", "bezier_t")
 _N_CURVE_SAMPLES = 512
+
+
+# ---------------------------------------------------------------------------------------------
+# the transform
+@dataclass(frozen=True, eq=False)
+class BullseyeTransform:
+    """The bull's-eye map of :func:`bullseye` as a function of any 3D point (mm).
+
+    A point is projected onto the centre curve (continued along its end tangents beyond the apex
+    and the mitral centre), its raw radius is the arc length (or Bézier parameter) of the foot
+    point and its angle that of the point about the long axis; the basal ring is stretched per
+    angle so that the rim is radius 1 (:func:`_rim_normalised`), and the angle is warped between
+    the RV insertions interpolated at the radius (:func:`warp_angle`). For an LV vertex this is
+    exactly the ``bullseye`` array (the rim vertices are set to radius 1); for a point off the
+    surface (an epicardial vein, a lead in a coronary vein) it is the place on the map of the wall
+    under it, seen from the centre curve. Points beyond the rim get radii > 1.
+
+    Attributes
+    ----------
+    origin : (3,) float64, mm
+        Origin of ``frame`` (the apex along the long axis).
+    frame : (3, 3) float64
+        Columns: septal direction, anterior direction, long axis.
+    curve : (4, 3) float64, mm
+        Bézier control points in ``frame`` coordinates.
+    radius_table : (k,) float64
+        Raw radius at k evenly spaced Bézier parameters.
+    height_mm, curve_length_mm : float, mm
+    radius_mode : str
+    rim_theta, rim_rho : (b,) float64
+        Angle (radians, increasing) and raw radius of each rim vertex.
+    insertion_radius : (s,) float64
+        Raw radius of the slabs with usable RV insertions.
+    anterior_rad, inferior_rad : (s,) float64, radians
+        Their insertion angles about the axis from the septal direction.
+    """
+
+    origin: np.ndarray
+    frame: np.ndarray
+    curve: np.ndarray
+    radius_table: np.ndarray = field(repr=False)
+    height_mm: float
+    curve_length_mm: float
+    radius_mode: str
+    rim_theta: np.ndarray = field(repr=False)
+    rim_rho: np.ndarray = field(repr=False)
+    insertion_radius: np.ndarray = field(repr=False)
+    anterior_rad: np.ndarray = field(repr=False)
+    inferior_rad: np.ndarray = field(repr=False)
+
+    def curve_coordinates(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Raw radius (n,) and angle (n,) radians about the centre curve of points (n, 3) mm."""
+        Q = (np.asarray(points, dtype=np.float64) - self.origin) @ self.frame
+        return _curve_coordinates(
+            self.curve,
+            Q,
+            t0=Q[:, 2] / self.height_mm,
+            rad_of_t=self.radius_table,
+            length_mm=self.curve_length_mm,
+            mode=self.radius_mode,
+        )
+
+    def polar_from_curve(self, rho, theta) -> tuple[np.ndarray, np.ndarray]:
+        """Bull's-eye radius and display angle φ (radians) from raw radius and angle."""
+        r = _rim_normalised(rho, theta, self.rim_theta, self.rim_rho)
+        omega = warp_angle(
+            theta,
+            np.interp(r, self.insertion_radius, self.anterior_rad),
+            np.interp(r, self.insertion_radius, self.inferior_rad),
+        )
+        return r, np.pi - omega
+
+    def polar(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Bull's-eye radius (n,) (1 at the rim) and display angle φ (n,) radians of points."""
+        return self.polar_from_curve(*self.curve_coordinates(points))
+
+    def __call__(self, points) -> np.ndarray:
+        """Bull's-eye position (n, 2) of 3D points (n, 3) mm (unit disc; > 1 beyond the rim)."""
+        r, phi = self.polar(points)
+        return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -122,6 +204,19 @@ class Bullseye:
         ``"arclength"`` or ``"bezier_t"``.
     apex_cap : float
         Normalised radius of segment 17 (used with ``segments=17``).
+    n_flipped : int
+        Folded triangles of the map (orientation against the disc's; cell array
+        ``bullseye_flipped`` marks them). 0 unless the wall is not a radial graph about the
+        centre curve; a warning names where they are.
+    insertion_model : str
+        ``"per-slab"`` (the filtered angle of each slab) or ``"quadratic fit"`` (their robust
+        quadratic fit along the axis, used when the per-slab angles fold the map).
+    valve_cap_faces : int
+        Triangles of a closed LV's valve cap removed before mapping (0 for an open LV).
+    valve_cap_area_mm2 : float, mm²
+        Their area.
+    transform : BullseyeTransform
+        The map itself, for any 3D point (veins, leads, catheter positions): ``transform(P)``.
     """
 
     mesh: Mesh
@@ -142,6 +237,11 @@ class Bullseye:
     segments: int = 16
     radius_mode: str = "arclength"
     apex_cap: float = aha.DEFAULT_APEX_CAP
+    n_flipped: int = 0
+    insertion_model: str = "per-slab"
+    valve_cap_faces: int = 0
+    valve_cap_area_mm2: float = 0.0
+    transform: BullseyeTransform | None = field(default=None, repr=False)
 
     @property
     def aha_segment(self) -> np.ndarray:
@@ -192,6 +292,12 @@ class Bullseye:
                 "anterior_insertion_deg": clean(arr(self.anterior_insertion_deg)),
                 "inferior_insertion_deg": clean(arr(self.inferior_insertion_deg)),
                 "insertion_points_mm": clean(arr(self.insertion_points)),
+            },
+            "n_flipped": int(self.n_flipped),
+            "insertion_model": self.insertion_model,
+            "valve_cap": {
+                "n_faces": int(self.valve_cap_faces),
+                "area_mm2": float(self.valve_cap_area_mm2),
             },
             "segment_statistics": self.statistics(),
         }
@@ -341,6 +447,201 @@ def select_label(mesh: Mesh, array: str, label: int) -> Mesh:
 
 
 # ---------------------------------------------------------------------------------------------
+# one-to-one polar coordinates
+def _curve_coordinates(cf, Q, *, t0, rad_of_t, length_mm, mode):
+    """Raw radius and angle of points ``Q`` (n, 3) (in the (s, ant, a) frame, apex at 0) about the
+    centre curve ``cf``.
+
+    The foot point is the nearest curve point (Newton from ``t0``); beyond the curve's ends the
+    curve is continued along its end tangents, so a point above the mitral centre (the high side
+    of a tilted rim) gets a radius > 1 that keeps growing with its distance along the axis,
+    instead of being clipped onto radius 1 (which folded the map there). Radius: arc length / L
+    (``arclength``) or the Bézier parameter (``bezier_t``; continued linearly, dt = ds / |B′|).
+    Angle: of Q − foot in the plane perpendicular to the long axis, radians.
+    """
+    t = project_onto_bezier(cf, Q, t0=t0, newton_steps=2)
+    n_tab = rad_of_t.size
+    fi = t * (n_tab - 1)  # uniform table lookup of the radius (faster than interp)
+    i0 = np.minimum(fi.astype(np.int64), n_tab - 2)
+    fi -= i0
+    rho = rad_of_t[i0] * (1.0 - fi) + rad_of_t[i0 + 1] * fi
+    C = _power_basis(cf)
+    foot = np.stack([C[0, c] + t * (C[1, c] + t * (C[2, c] + t * C[3, c])) for c in range(3)], 1)
+    for at_end, tangent in ((t >= 1.0, C[1] + 2 * C[2] + 3 * C[3]), (t <= 0.0, C[1])):
+        if not at_end.any():
+            continue
+        speed = float(np.linalg.norm(tangent))
+        e = (Q[at_end] - foot[at_end]) @ (tangent / speed)  # mm along the end tangent
+        foot[at_end] += e[:, None] * (tangent / speed)
+        rho[at_end] += e / length_mm if mode == "arclength" else e / speed
+    theta = np.arctan2(Q[:, 1] - foot[:, 1], Q[:, 0] - foot[:, 0])
+    return rho, theta
+
+
+def _control_points(V, used, apex_idx, base_center, frame, H, zk, cx, cy) -> np.ndarray:
+    """Cubic Bézier control points (4, 3), mm, of the centre curve.
+
+    ``P1``, ``P2``: the slab centres interpolated at 1/3 and 2/3 of the apex–base height H, placed
+    at exactly those heights (paper: section centres as control points); ``P3`` = the mitral
+    centre. ``P0``: the LV vertex lowest along the curve's initial tangent ``P1 − P0``, found by
+    a few fixed-point passes from the apex (*choice*). Then no vertex lies behind the curve's
+    start: every foot point has t ≥ 0 and a radius ≥ 0. (With ``P0`` the lowest vertex along the
+    long axis instead, 12 vertices round geo2's apex had negative radii and one triangle folded.)
+    """
+    s_dir, ant, a = frame[:, 0], frame[:, 1], frame[:, 2]
+    apex = V[apex_idx]
+    mids = []
+    for frac in (1.0 / 3.0, 2.0 / 3.0):
+        px = np.interp(frac * H, zk, cx)
+        py = np.interp(frac * H, zk, cy)
+        mids.append(apex + px * s_dir + py * ant + frac * H * a)
+    idx = np.flatnonzero(used)
+    p0 = apex_idx
+    for _ in range(8):
+        nxt = int(idx[np.argmin(V[idx] @ (mids[0] - V[p0]))])
+        if nxt == p0:
+            break
+        p0 = nxt
+    return np.stack([V[p0], *mids, np.asarray(base_center, dtype=np.float64)])
+
+
+def _rim_normalised(rho, theta, rim_theta, rim_rho) -> np.ndarray:
+    """Bull's-eye radius from the raw radius: the rim is r = 1 at every angle.
+
+    AHA rings are equal thirds of the long axis cut by planes perpendicular to it (Cerqueira
+    2002), and only the basal ring ends at the annulus. So r = rho up to the basal ring's lower
+    border ``k`` = 2/3, and above it the basal ring is stretched per angle onto [k, 1]:
+    r = k + (1 − k)(rho − k)/(rho_rim(θ) − k), ``rho_rim`` the rim's raw radius interpolated
+    periodically and linearly in angle between the rim vertices (``rim_theta`` increasing).
+    Monotone in rho at every angle, so the map stays one-to-one wherever the wall is a radial
+    graph about the centre curve (a tilted or wavy rim no longer collapses onto the circle).
+    Where the rim dips below 2/3 + 0.05 (not seen on the data) the knee moves down to keep the
+    stretch monotone. Without a rim (not reached: closed LVs are cut first) r = rho clipped to
+    [0, 1]."""
+    r = np.clip(np.asarray(rho, dtype=np.float64), 0.0, None)
+    if rim_theta.size < 3:
+        return np.clip(r, 0.0, 1.0)
+    k = min(aha.RING_EDGES[1], float(rim_rho.min()) - 0.05)
+    rho_rim = np.interp(theta, rim_theta, rim_rho, period=2 * np.pi)
+    up = r > k
+    r[up] = k + (1.0 - k) * (r[up] - k) / (rho_rim[up] - k)
+    return r
+
+
+def _warn_folds(flipped, F, r, open_lv):
+    """One warning naming where the folded triangles are and the likely cause."""
+    rf = r[F[flipped]].mean(axis=1)
+    n_base = int((rf > 0.9).sum())
+    n_apex = int((rf < 0.1).sum())
+    n_mid = int(flipped.sum()) - n_base - n_apex
+    parts = []
+    if n_base:
+        parts.append(
+            f"{n_base} at the base (r > 0.9): the basal rim is not a radial graph about the centre"
+            " curve (it turns back, or a valve remnant overhangs the wall)"
+        )
+    if n_apex:
+        parts.append(
+            f"{n_apex} at the apex (r < 0.1): the apex is not where the centre curve meets the wall"
+        )
+    if n_mid:
+        parts.append(
+            f"{n_mid} in the wall: the centre curve bends more sharply than the LV is wide, or the"
+            " surface folds over itself"
+        )
+    warnings.warn(
+        f"the bull's-eye has {int(flipped.sum())} folded triangles of {F.shape[0]}: "
+        + "; ".join(parts)
+        + " (cell array bullseye_flipped marks them; 'locate --uv' refuses points on them)",
+        CardiacUnfoldWarning,
+        stacklevel=3,
+    )
+
+
+def cut_valve_cap(lv: Mesh, rv: Mesh, *, max_tilt_deg: float = 60.0) -> tuple[Mesh, int, float]:
+    """Open a closed LV at its valve: remove the basal cap before the bull's-eye is computed.
+
+    The base is the end of the long axis (PCA) with the larger area facing along the axis (normal
+    within 30°, outer quarter of the length): a valve cap is flat, the apex a dome; when neither
+    end has 5 % of the LV's area facing so, or the two differ by less than 2×, the RV's side
+    (the RV sits basally). The cap is the edge-connected set
+    of triangles, in the basal half of the LV, whose outward normal is
+    within ``max_tilt_deg`` (60°) of the long axis and which holds the most basal such triangle.
+    What then no longer connects to the largest remaining piece is removed with it (islands of
+    noisy normals in the cap), and so are wall triangles left with two edges on the cut. The LV
+    wall near the base runs nearly parallel to the axis
+    (normal ≤ 30° from perpendicular on the patient data), a valve plane or a label volume's
+    basal slice nearly perpendicular to it, so the threshold has room both ways.
+
+    Returns
+    -------
+    mesh : Mesh
+        The opened LV (vertices in input order, ``source_id`` into the input).
+    n_faces : int
+        Triangles removed.
+    area_mm2 : float, mm²
+        Their area.
+
+    Raises
+    ------
+    LandmarkError
+        No triangle of the basal half faces along the axis (no valve cap to cut).
+    """
+    V, F = lv.V, lv.F
+    w = geometry.vertex_areas(V, F)
+    if not w.sum() > 0:
+        raise MeshError("the LV mesh has zero total area; every triangle is degenerate")
+    a, mu, _ = principal_axis(V, w)
+    N = geometry.face_normals(V, F)
+    if geometry.signed_volume(V, F) < 0:
+        N = -N
+    fa = geometry.face_areas(V, F)
+    z = V @ a
+    cz = z[F].mean(axis=1)
+    zlo, zhi = float(z[w > 0].min()), float(z[w > 0].max())
+    # which end is the base: a valve plane is flat, the apex a dome, so the area facing along the
+    # axis (normal within 30°) in the outer quarter is large at the base (the phantom's cap:
+    # 15 % of the LV's area, its apex 0.7 %); when neither end has 5 % of the area so (a domed
+    # base) or the two are alike (within 2×), the RV's side decides (the RV sits basally)
+    q = 0.25 * (zhi - zlo)
+    flat_hi = fa[(N @ a > np.cos(np.radians(30.0))) & (cz > zhi - q)].sum()
+    flat_lo = fa[(N @ a < -np.cos(np.radians(30.0))) & (cz < zlo + q)].sum()
+    big = max(flat_hi, flat_lo)
+    if big > 0.05 * fa.sum() and big > 2.0 * min(flat_hi, flat_lo):
+        flip = flat_lo > flat_hi
+    else:
+        wr = geometry.vertex_areas(rv.V, rv.F)
+        flip = bool(wr.sum() > 0 and ((wr @ rv.V) / wr.sum() - mu) @ a < 0)
+    if flip:
+        a, z, cz = -a, -z, -cz
+        zlo, zhi = -zhi, -zlo
+    cand = (N @ a > np.cos(np.radians(max_tilt_deg))) & (cz > 0.5 * (zlo + zhi))
+    if not cand.any():
+        raise LandmarkError(
+            "the LV is closed but no triangle of its basal half faces along the long axis, so its"
+            " valve cap cannot be found: open it at the base (cut the mitral valve) first"
+        )
+    lab = topology.edge_connected_components(F, cand)
+    top = int(np.flatnonzero(cand)[np.argmax(cz[cand])])
+    cap = lab == lab[top]
+    rest = topology.edge_connected_components(F, ~cap)
+    big = np.bincount(rest[rest >= 0]).argmax()
+    cap |= rest != big
+    # a cut along a threshold is jagged: wall triangles with two edges on the new rim ("ears",
+    # three rim vertices) map onto the rim circle and fold when the rim steps back; they join
+    # the cap until none is left (a few passes)
+    for _ in range(20):
+        topo = topology.edge_topology(F[~cap])
+        on_rim = topo.face_count[topo.half_to_edge] == 1
+        ears = np.bincount(np.flatnonzero(on_rim) // 3, minlength=int((~cap).sum())) >= 2
+        if not ears.any():
+            break
+        cap[np.flatnonzero(~cap)[ears]] = True
+    area = float(geometry.face_areas(V, F)[cap].sum())
+    return lv.submesh(~cap), int(cap.sum()), area
+
+
+# ---------------------------------------------------------------------------------------------
 # internals
 def _basal_rim(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Vertices and length-weighted centroid of the boundary loop with the longest perimeter, or
@@ -392,11 +693,14 @@ def _group_argextreme(
     return imax, imin
 
 
-def _robust_inliers(x: np.ndarray, y: np.ndarray, *, min_tol: float, iters: int = 8) -> np.ndarray:
-    """Inliers of a robust quadratic fit ``y(x)`` (Tukey-bisquare IRLS): points within
-    ``max(3·σ, min_tol)`` of the fit, σ the MAD-based residual scale."""
+def _robust_quadratic(
+    x: np.ndarray, y: np.ndarray, *, min_tol: float, iters: int = 8
+) -> tuple[np.ndarray, np.ndarray]:
+    """Robust quadratic fit ``y(x)`` (Tukey-bisquare IRLS): the inliers, points within
+    ``max(3·σ, min_tol)`` of the fit (σ the MAD-based residual scale), and the fitted values at
+    ``x``. Fewer than 5 points: all are inliers and the fit is the data."""
     if y.size < 5:
-        return np.ones(y.size, dtype=bool)
+        return np.ones(y.size, dtype=bool), y.copy()
     X = np.vander((x - x.mean()) / max(np.ptp(x), 1e-12), 3)
     w = np.ones_like(y)
     scale = min_tol
@@ -409,7 +713,7 @@ def _robust_inliers(x: np.ndarray, y: np.ndarray, *, min_tol: float, iters: int 
         w = np.where(np.abs(u) < 1, (1 - u**2) ** 2, 0.0)
         if w.sum() < 3:
             break
-    return np.abs(r) <= max(3 * scale, min_tol)
+    return np.abs(r) <= max(3 * scale, min_tol), X @ coef
 
 
 def _check_options(
@@ -537,6 +841,9 @@ def bullseye(
         lv, rv, segments, radius, n_sections, median_window, min_section_points, max_rv_gap_mm
     )
     apex_cap = aha.check_apex_cap(apex_cap)  # validated even when 16 segments ignore it
+    cap_faces, cap_area = 0, 0.0
+    if topology.boundary_edges(lv.F).size == 0:  # closed: cut at the valve first
+        lv, cap_faces, cap_area = cut_valve_cap(lv, rv)
     V, F, VR = lv.V, lv.F, rv.V
     w = geometry.vertex_areas(V, F)
     wr = geometry.vertex_areas(VR, rv.F)
@@ -552,6 +859,21 @@ def bullseye(
         a = -a
     h = V @ a
     apex_idx = int(np.flatnonzero(used)[np.argmin(h[used])])
+    if rim is not None:
+        # the AHA long axis runs from the apex to the mitral centre: a tilted rim tilts the PCA
+        # axis (19° for a rim tilted by 30° on the phantom, which then lost 3 % of its segments),
+        # the apex–mitral line hardly (1°). Refined from the PCA start: the lowest vertex along
+        # the line, the line from it to the rim centroid, until the apex stays put (2–3 passes).
+        for _ in range(8):
+            a_new = rim[1] - V[apex_idx]
+            a_new /= np.linalg.norm(a_new)
+            h = V @ a_new
+            nxt = int(np.flatnonzero(used)[np.argmin(h[used])])
+            a = a_new
+            if nxt == apex_idx:
+                break
+            apex_idx = nxt
+        h = V @ a
     apex = V[apex_idx].copy()
     z = h - h[apex_idx]  # height above the apex along a, mm
     sv = (mu_rv - mu) - ((mu_rv - mu) @ a) * a
@@ -597,13 +919,8 @@ def bullseye(
         )
     lv_rad = np.bincount(kb, np.hypot(dxb, dyb), minlength=n_sections) / np.maximum(cnt, 1)
     zk = (np.arange(n_sections) + 0.5) * dz
-    P = [apex]
-    for frac in (1.0 / 3.0, 2.0 / 3.0):
-        px = np.interp(frac * H, zk[lv_ok], cx[lv_ok])
-        py = np.interp(frac * H, zk[lv_ok], cy[lv_ok])
-        P.append(apex + px * s + py * ant + frac * H * a)
-    ctrl = np.stack([*P, base_center])
-    cf = (ctrl - apex) @ frame  # control points in the (s, ant, a) frame; heights 0, H/3, 2H/3, H
+    ctrl = _control_points(V, used, apex_idx, base_center, frame, H, zk[lv_ok], cx[lv_ok], cy[lv_ok])
+    cf = (ctrl - apex) @ frame  # control points in the (s, ant, a) frame; heights ~0, H/3, 2H/3, H
     ts = np.linspace(0.0, 1.0, _N_CURVE_SAMPLES)
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(bezier_points(cf, ts), axis=0), axis=1))]
     L = float(arc[-1])
@@ -680,10 +997,10 @@ def bullseye(
     vi = np.unwrap(gam[vidx] + a_min[vidx])
     va += 2 * np.pi * np.round((np.pi / 3 - np.median(va)) / (2 * np.pi))
     vi += 2 * np.pi * np.round((-np.pi / 3 - np.median(vi)) / (2 * np.pi))
-    keep = _robust_inliers(zk[vidx], va, min_tol=np.radians(10.0)) & _robust_inliers(
-        zk[vidx], vi, min_tol=np.radians(10.0)
-    )
-    vidx, va, vi = vidx[keep], va[keep], vi[keep]
+    keep_a, fit_a = _robust_quadratic(zk[vidx], va, min_tol=np.radians(10.0))
+    keep_i, fit_i = _robust_quadratic(zk[vidx], vi, min_tol=np.radians(10.0))
+    keep = keep_a & keep_i
+    vidx, va, vi, fit_a, fit_i = vidx[keep], va[keep], vi[keep], fit_a[keep], fit_i[keep]
     if median_window > 1 and va.size > 2:
         wdw = min(median_window, va.size if va.size % 2 else va.size - 1)
         va = median_filter(va, size=wdw, mode="nearest")
@@ -692,6 +1009,7 @@ def bullseye(
     if not ok_span.any():
         raise LandmarkError("the RV insertion angles are inconsistent in every cross-section")
     vidx, va, vi = vidx[ok_span], va[ok_span], vi[ok_span]
+    fit_a, fit_i = fit_a[ok_span], fit_i[ok_span]
     valid = np.zeros(n_sections, dtype=bool)
     valid[vidx] = True
     th_ant = np.full(n_sections, np.nan)
@@ -703,26 +1021,49 @@ def bullseye(
     r_k = np.interp(zk / H, ts, rad_of_t)
 
     # 4. per-vertex polar coordinates, 5. segments -------------------------------------------------
-    # start at the curve point of the vertex's height (the curve's height is linear in t: H·t);
-    # two Newton steps reach 1e-7 of the KD-tree global nearest on the patient meshes
-    t_v = project_onto_bezier(cf, np.stack([x, y, z], axis=1), t0=z / H, newton_steps=2)
-    fi = t_v * (_N_CURVE_SAMPLES - 1)  # uniform table lookup of the radius (faster than interp)
-    i0 = np.minimum(fi.astype(np.int64), _N_CURVE_SAMPLES - 2)
-    fi -= i0
-    r_v = np.clip(rad_of_t[i0] * (1.0 - fi) + rad_of_t[i0 + 1] * fi, 0.0, 1.0)
-    C = _power_basis(cf)
-    bx = C[0, 0] + t_v * (C[1, 0] + t_v * (C[2, 0] + t_v * C[3, 0]))
-    by = C[0, 1] + t_v * (C[1, 1] + t_v * (C[2, 1] + t_v * C[3, 1]))
-    theta = np.arctan2(y - by, x - bx)
-    omega = warp_angle(theta, np.interp(r_v, r_k[vidx], va), np.interp(r_v, r_k[vidx], vi))
-    phi = np.pi - omega
-    xy = np.stack([r_v * np.cos(phi), r_v * np.sin(phi)], axis=1)
+    # the insertion angles are known per slab at its raw radius r_k (below the basal ring it is
+    # the bull's-eye radius; within it the rim stretch moves it, slightly, per angle; the slab's
+    # radius is used as it is). A steep jump between two slabs can fold thin triangles; then the
+    # map is made again with the robust quadratic fit of the angles along the axis (smooth),
+    # and `insertion_model` says which was used.
+    Q = np.stack([x, y, z], axis=1)
+    rho, theta = _curve_coordinates(cf, Q, t0=z / H, rad_of_t=rad_of_t, length_mm=L, mode=radius)
+    rim_idx = rim[0] if rim is not None else np.zeros(0, dtype=np.int64)
+    order = np.argsort(theta[rim_idx], kind="stable")
+    tr = BullseyeTransform(
+        origin=apex,
+        frame=frame,
+        curve=cf,
+        radius_table=rad_of_t,
+        height_mm=H,
+        curve_length_mm=L,
+        radius_mode=radius,
+        rim_theta=theta[rim_idx][order],
+        rim_rho=rho[rim_idx][order],
+        insertion_radius=r_k[vidx],
+        anterior_rad=va,
+        inferior_rad=vi,
+    )
+    insertion_model = "per-slab"
+    for model, (ia, ii) in (("per-slab", (va, vi)), ("quadratic fit", (fit_a, fit_i))):
+        insertion_model = model
+        tr = replace(tr, anterior_rad=ia, inferior_rad=ii)
+        r_v, phi = tr.polar_from_curve(rho, theta)
+        r_v[rim_idx] = 1.0
+        xy = np.stack([r_v * np.cos(phi), r_v * np.sin(phi)], axis=1)
+        flipped = geometry.flipped_faces(xy, F)
+        if not flipped.any():
+            break
+        th_ant[vidx], th_inf[vidx] = fit_a, fit_i
     seg = aha.segments_from_polar(r_v, np.degrees(phi), segments=segments, apex_cap=apex_cap)
+    if flipped.any():
+        _warn_folds(flipped, F, r_v, rim is not None)
 
     out = lv.with_point_data(aha_segment=seg, bullseye=xy, source_id=lv.source_id())
+    out = out.replace(cell_data={**out.cell_data, "bullseye_flipped": flipped.astype(np.uint8)})
     return Bullseye(
         mesh=out,
-        apex=apex,
+        apex=ctrl[0].copy(),
         base_center=np.asarray(base_center, dtype=np.float64),
         axis=a,
         septal_dir=s,
@@ -739,4 +1080,9 @@ def bullseye(
         segments=int(segments),
         radius_mode=radius,
         apex_cap=float(apex_cap),
+        n_flipped=int(flipped.sum()),
+        insertion_model=insertion_model,
+        transform=tr,
+        valve_cap_faces=cap_faces,
+        valve_cap_area_mm2=cap_area,
     )
