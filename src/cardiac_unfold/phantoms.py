@@ -70,6 +70,9 @@ __all__ = [
     "lv_rv",
     "lv_rv_deformed",
     "DeformedLVRVPhantom",
+    "vein_tree",
+    "VeinTree",
+    "DEFAULT_VEINS",
     "aha_segments",
     "make_phantom",
     "get",
@@ -1452,6 +1455,129 @@ def _orientation_ok(F: np.ndarray) -> bool:
     from cardiac_unfold.mesh.topology import face_adjacency
 
     return bool(face_adjacency(F)[1].all())
+
+
+@dataclass(frozen=True, eq=False)
+class VeinTree:
+    """Synthetic coronary veins on the epicardium of :func:`lv_rv`, with known angles.
+
+    Attributes
+    ----------
+    centrelines : tuple of (k_i, 3) float64, mm
+        One polyline per branch, apex side first, points ``spacing_mm`` apart.
+    names : tuple of str
+    angle_deg : tuple of (k_i,) float64, degrees
+        Intrinsic angle about the long axis from the septal direction of every point (constant
+        along a longitudinal branch).
+    height_fraction : tuple of (k_i,) float64
+        Height of the endocardial point under each vein point, divided by L.
+    tube : Mesh
+        A closed-ended tube of radius ``tube_radius_mm`` round every centreline (a vein surface).
+    offset_mm : float, mm
+        Distance of the centrelines from the LV endocardium along its outward normal (the wall).
+    """
+
+    centrelines: tuple
+    names: tuple
+    angle_deg: tuple
+    height_fraction: tuple
+    tube: Mesh
+    offset_mm: float
+
+
+#: branches of :func:`vein_tree`: (name, angle from the septum in degrees at the start and end,
+#: height fraction at the start and end). Longitudinal branches keep their angle; the CS arc runs
+#: round the base across the inferior insertion.
+DEFAULT_VEINS = (
+    ("anterior", 100.0, 100.0, 0.25, 0.95),
+    ("lateral", 180.0, 180.0, 0.2, 0.95),
+    ("inferolateral", -130.0, -130.0, 0.25, 0.95),
+    ("CS", -150.0, -40.0, 0.93, 0.93),
+)
+
+
+def vein_tree(
+    ph: LVRVPhantom,
+    *,
+    branches=DEFAULT_VEINS,
+    offset_mm: float = 8.0,
+    spacing_mm: float = 1.0,
+    tube_radius_mm: float = 1.5,
+) -> VeinTree:
+    """Veins drawn on the "epicardium" of the :func:`lv_rv` phantom: every point is the LV
+    endocardial point at (angle, height) moved ``offset_mm`` along the spheroid's outward normal
+    (which lies in the meridian plane, so the angle about the axis is kept). Angles are measured
+    about a from s, right-handed, as in the phantom; a branch interpolates angle and height
+    linearly between its ends, sampled every ``spacing_mm`` (3D, ±5 %).
+
+    Examples
+    --------
+    >>> t = vein_tree(lv_rv(n_vertices=1500))
+    >>> t.names[:2], round(float(t.angle_deg[1][0]), 6)
+    (('anterior', 'lateral'), 180.0)
+    """
+    offset = _positive("offset_mm", offset_mm)
+    step = _positive("spacing_mm", spacing_mm)
+    rad = _positive("tube_radius_mm", tube_radius_mm)
+    L = ph.length_mm
+    c = 0.8 * L
+    rb = float(np.linalg.norm(ph.lv.V[np.argmax(ph.lv.V[:, 2]), :2]))
+    b = rb / math.sqrt(1.0 - 0.25**2)
+    s_dir, ant = ph.septum_dir, ph.anterior_dir
+
+    def place(al_deg, eta):
+        al = np.radians(al_deg)
+        z = eta * L
+        rho = b * np.sqrt(np.clip(1.0 - ((z - c) / c) ** 2, 0.0, None))
+        n = np.stack([rho / b**2, (z - c) / c**2], axis=1)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        rr, zz = rho + offset * n[:, 0], z + offset * n[:, 1]
+        return (rr * np.cos(al))[:, None] * s_dir + (rr * np.sin(al))[:, None] * ant + zz[:, None] * ph.long_axis
+
+    lines, names, angs, etas = [], [], [], []
+    for name, a0, a1, e0, e1 in branches:
+        u = np.linspace(0.0, 1.0, 4001)
+        P = place(a0 + (a1 - a0) * u, e0 + (e1 - e0) * u)
+        arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+        k = max(2, int(round(arc[-1] / step)) + 1)
+        uk = np.interp(np.linspace(0.0, arc[-1], k), arc, u)
+        al, et = a0 + (a1 - a0) * uk, e0 + (e1 - e0) * uk
+        lines.append(_frozen(place(al, et)))
+        names.append(str(name))
+        angs.append(_frozen(al))
+        etas.append(_frozen(et))
+    # tube: rings of 8 round each centreline, joined in strips, ends closed by fans
+    Vt, Ft, base = [], [], 0
+    m = 8
+    ang = 2 * np.pi * np.arange(m) / m
+    for C in lines:
+        T = np.gradient(C, axis=0)
+        T /= np.linalg.norm(T, axis=1, keepdims=True)
+        ref = np.where(np.abs(T @ ph.long_axis)[:, None] > 0.9, s_dir, ph.long_axis)
+        N1 = np.cross(T, ref)
+        N1 /= np.linalg.norm(N1, axis=1, keepdims=True)
+        N2 = np.cross(T, N1)
+        ring = C[:, None, :] + rad * (np.cos(ang)[None, :, None] * N1[:, None] + np.sin(ang)[None, :, None] * N2[:, None])
+        k = C.shape[0]
+        idx = base + np.arange(k * m).reshape(k, m)
+        j, jn = np.arange(m), (np.arange(m) + 1) % m
+        for i in range(k - 1):  # k - 1 strips per branch (a few hundred), each vectorised
+            Ft.append(np.c_[idx[i, j], idx[i + 1, j], idx[i, jn]])
+            Ft.append(np.c_[idx[i, jn], idx[i + 1, j], idx[i + 1, jn]])
+        caps = base + k * m + np.array([0, 1])
+        Ft.append(np.c_[np.full(m, caps[0]), idx[0, jn], idx[0, j]])
+        Ft.append(np.c_[np.full(m, caps[1]), idx[-1, j], idx[-1, jn]])
+        Vt += [ring.reshape(-1, 3), C[[0, -1]]]
+        base += k * m + 2
+    tube = Mesh(np.vstack(Vt), np.vstack(Ft))
+    return VeinTree(
+        centrelines=tuple(lines),
+        names=tuple(names),
+        angle_deg=tuple(angs),
+        height_fraction=tuple(etas),
+        tube=tube,
+        offset_mm=offset,
+    )
 
 
 def _radial_flux(V: np.ndarray, F: np.ndarray) -> float:

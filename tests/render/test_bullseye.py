@@ -92,3 +92,36 @@ def test_render_3d_offscreen(res17, tmp_path):
     assert img.shape[1] == 480 and 60 < img.shape[0] <= 180  # blank rows are cropped
     assert (tmp_path / "v.png").read_bytes()[:8] == PNG
     assert img.std() > 5  # not blank
+
+
+def test_plot_with_overlays_legend_and_colour_bar(res17, tmp_path):
+    from cardiac_unfold.mapping.lv_overlays import Navigator, Polylines, map_veins, scar_overlay
+
+    res, ph = res17
+    nav = Navigator(res)
+    tree = phantoms.vein_tree(ph)
+    off = np.cumsum([0] + [len(c) for c in tree.centrelines])
+    pl = Polylines(
+        np.vstack(tree.centrelines), tuple(np.arange(off[i], off[i + 1]) for i in range(4))
+    )
+    vm = map_veins(nav, pl)
+    sc = scar_overlay(res, res.aha_segment == 11)
+    leads = nav.locate(
+        [tree.centrelines[1][20], ph.base_center + 300 * ph.long_axis], ids=["LV1", "far"]
+    )
+    fig = rb.plot_bullseye(
+        res, values=res.mesh.V[:, 2], values_label="h (mm)", veins=vm, scar=sc, leads=leads
+    )
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(t.startswith("scar (") for t in labels) and "coronary veins" in labels
+    assert "lead electrode" in labels
+    assert any("not drawn: far" in t for t in labels)  # flagged, named, not snapped on the map
+    assert len(fig.axes) == 2  # the colour bar
+    texts = [t.get_text() for t in ax.texts]
+    assert "LV1" in texts and "far" not in texts
+    empty = rb.plot_bullseye(res, scar=scar_overlay(res, np.zeros(res.mesh.n_vertices)))
+    assert "scar: none" in [t.get_text() for t in empty.axes[0].get_legend().get_texts()]
+    out = tmp_path / "overlays.png"
+    rb.plot_bullseye(res, out, veins=vm, scar=sc, leads=leads)
+    assert out.read_bytes()[:8] == PNG

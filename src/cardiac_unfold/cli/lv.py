@@ -118,6 +118,51 @@ def add_parser(sub):
         metavar="FILE",
         help="landmarks, axis, scale, insertions and per-segment counts/areas/means",
     )
+    g = p.add_argument_group("CRT guidance overlays (Ma et al. 2012 §2.2, §4.1)")
+    g.add_argument(
+        "--veins",
+        metavar="VEINS",
+        help="coronary veins in the LV's space: centrelines (.vtp/.vtk lines, or .csv with"
+        " x,y,z and optional branch) or a vein surface (any mesh format)",
+    )
+    g.add_argument(
+        "--voxel-mm",
+        type=float,
+        metavar="MM",
+        help="voxel size of the veins' source image: the 2D vein mesh drops Delaunay triangles"
+        " with an edge longer than sqrt(3) x MM (default: the veins' median edge length)",
+    )
+    g.add_argument(
+        "--veins-out",
+        metavar="FILE",
+        help="write the 2D vein mesh and mapped centrelines (.vtp; points u,v,0)",
+    )
+    g.add_argument(
+        "--scar",
+        metavar="ARRAY",
+        help="binary (0/1) per-vertex scar array of the LV: 2D scar mesh on the plot, scar %% per"
+        " segment in the JSON",
+    )
+    g.add_argument(
+        "--leads",
+        metavar="LEADS.csv",
+        help="electrode positions (header x,y,z in mm, optional id and t): bull's-eye u,v,"
+        " segment, distance to the LV surface; with --veins the navigation error in mm",
+    )
+    g.add_argument(
+        "--lead-mapping",
+        choices=("radial", "nearest"),
+        default="radial",
+        help="a lead's map position: the bull's-eye transform of the position itself, as for"
+        " the veins (default), or the map position of the nearest LV surface point",
+    )
+    g.add_argument(
+        "--far-mm",
+        type=float,
+        default=15.0,
+        metavar="MM",
+        help="flag leads farther than MM from the LV surface (default 15: one wall thickness)",
+    )
     p.add_argument(
         "--edge-mm",
         type=float,
@@ -184,14 +229,26 @@ def _color_values(mesh, name):
 def run(args) -> int:
     from cardiac_unfold.unfold.lv import bullseye
 
-    check_output(args.output, inputs=[args.mesh, args.rv])
+    check_output(args.output, inputs=[args.mesh, args.rv, args.veins, args.leads])
     if args.png:
         check_output(args.png, kind="png")
     if args.json:
         check_output(args.json, kind="json")
+    if args.veins_out:
+        check_output(args.veins_out, inputs=[args.mesh, args.rv, args.veins])
+        if not args.veins:
+            raise OptionError("--veins-out needs --veins")
+    if args.voxel_mm is not None and not (np.isfinite(args.voxel_mm) and args.voxel_mm > 0):
+        raise OptionError(f"--voxel-mm {args.voxel_mm:g}: expected a positive voxel size in mm")
+    if not (np.isfinite(args.far_mm) and args.far_mm > 0):
+        raise OptionError(f"--far-mm {args.far_mm:g}: expected a positive distance in mm")
+    veins_in = _read_veins(args.veins, args.units) if args.veins else None
+    leads_in = _read_leads(args.leads) if args.leads else None
     with stage(f"reading {Path(args.mesh).name}"):
         lv, rv = _inputs(args)
     values = _color_values(lv, args.color) if args.color else None
+    if args.scar:
+        _color_values(lv, args.scar)  # exists and is numeric (checked before the long step)
     with stage(f"bull's-eye of {lv.n_vertices:,} LV vertices"):
         res = bullseye(
             lv,
@@ -202,7 +259,12 @@ def run(args) -> int:
             apex_cap=args.apex_cap,
             max_rv_gap_mm=args.max_rv_gap,
         )
+    if values is not None:  # the LV may have lost its valve cap: take the output's array
+        values = _color_values(res.mesh, args.color)
+    overlays = _overlays(args, res, veins_in, leads_in)
     write_mesh(res.mesh, args.output)
+    if args.veins_out:
+        overlays["veins"].write(args.veins_out)
     if args.png:
         from cardiac_unfold.render.bullseye import plot_bullseye
 
@@ -212,6 +274,9 @@ def run(args) -> int:
             values=values,
             values_label=args.color_label or args.color,
             title=args.title,
+            veins=overlays.get("veins"),
+            scar=overlays.get("scar"),
+            leads=overlays.get("leads"),
         )
     if args.json:
         d = res.to_dict()
@@ -226,6 +291,16 @@ def run(args) -> int:
         if values is not None:
             d["color"] = args.color
             d["segment_statistics"] = res.statistics(values)
+        if "veins" in overlays:
+            d["veins"] = {"input": args.veins, **overlays["veins"].to_dict()}
+        if "scar" in overlays:
+            d["scar"] = {"array": args.scar, **overlays["scar"].to_dict()}
+        if "leads" in overlays:
+            lm = overlays["leads"]
+            d["leads"] = lm.to_list()
+            d["navigation_error_mm"] = lm.navigation_error()
+            d["lead_mapping"] = lm.mapping
+            d["far_mm"] = lm.far_mm
         write_json(args.json, d)
     n_valid = int(res.section_valid.sum())
     cap = (
@@ -239,4 +314,92 @@ def run(args) -> int:
         f" apex-mitral {res.mm_per_unit:.1f} mm, RV insertions from {n_valid}"
         f" of {res.section_valid.size} sections; {res.n_flipped} flipped triangles{cap}"
     )
+    _print_overlays(overlays)
     return 0
+
+
+def _read_veins(path, units):
+    from cardiac_unfold.mapping.lv_overlays import Polylines, read_veins
+
+    if Path(path).suffix.lower() == ".csv":
+        from cardiac_unfold.cli.locate import read_points_csv
+
+        header, body, xyz = read_points_csv(path, ("x", "y", "z"))
+        lower = [h.lower() for h in header]
+        if "branch" in lower:
+            labels = [r[lower.index("branch")] for r in body]
+            names = list(dict.fromkeys(labels))  # first-appearance order
+            lab = np.array([names.index(v) for v in labels])
+            lines = [np.flatnonzero(lab == k) for k in range(len(names))]
+        else:
+            names, lines = ["1"], [np.arange(xyz.shape[0])]
+        short = [n for n, ln in zip(names, lines) if ln.size < 2]
+        if short:
+            raise OptionError(f"--veins {path}: branch {short[0]!r} has one point; need ≥ 2")
+        scale = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[units]
+        return Polylines(xyz * scale, tuple(lines), tuple(names))
+    return read_veins(path, units=units)
+
+
+def _read_leads(path):
+    from cardiac_unfold.cli.locate import _is_float, read_points_csv
+
+    header, body, xyz = read_points_csv(path, ("x", "y", "z"))
+    lower = [h.lower() for h in header]
+    ids = [r[lower.index("id")] for r in body] if "id" in lower else None
+    t = None
+    if "t" in lower:
+        col = lower.index("t")
+        try:
+            t = np.array([float(r[col]) if r[col] else np.nan for r in body])
+        except ValueError:
+            bad = next(i for i, r in enumerate(body) if not _is_float(r[col]))
+            raise OptionError(
+                f"--leads {path}: line {bad + 2}, column 't': {body[bad][col]!r} is not a number"
+            ) from None
+    return xyz, ids, t
+
+
+def _overlays(args, res, veins_in, leads_in) -> dict:
+    if veins_in is None and leads_in is None and not args.scar:
+        return {}
+    from cardiac_unfold.mapping.lv_overlays import Navigator, map_veins, scar_overlay
+
+    out: dict = {}
+    nav = Navigator(res, far_mm=args.far_mm, mapping=args.lead_mapping)
+    if veins_in is not None:
+        out["veins"] = map_veins(nav, veins_in, voxel_mm=args.voxel_mm)
+    if args.scar:
+        out["scar"] = scar_overlay(res, _color_values(res.mesh, args.scar))
+    if leads_in is not None:
+        xyz, ids, t = leads_in
+        out["leads"] = nav.locate(xyz, ids=ids, t=t, veins=out.get("veins"))
+    return out
+
+
+def _print_overlays(ov: dict) -> None:
+    if "veins" in ov:
+        vm = ov["veins"]
+        print(
+            f"veins: {vm.xyz.shape[0]} points, {len(vm.lines)} centrelines, 2D vein mesh of"
+            f" {vm.triangles.shape[0]} triangles (edge rule {vm.threshold_mm:.2f} mm removed"
+            f" {vm.n_removed_long} of {vm.n_delaunay}); {vm.n_beyond_rim} points beyond the rim"
+        )
+    if "scar" in ov:
+        sc = ov["scar"]
+        print(f"scar: {sc.area_mm2:.0f} mm² ({sc.percent:.1f} % of the LV)")
+    if "leads" in ov:
+        lm = ov["leads"]
+        ne = lm.navigation_error()
+        err = (
+            f"; navigation error {ne['mean']:.2f} ± {ne['sd'] if ne['sd'] is not None else 0:.2f}"
+            f" mm (n = {ne['n']})"
+            if ne["n"]
+            else ""
+        )
+        print(f"leads: {len(lm.ids)} mapped{err}")
+        for i in np.flatnonzero(lm.far):
+            print(
+                f"  lead {lm.ids[i]} is {lm.distance_mm[i]:.1f} mm from the LV surface"
+                f" (> {lm.far_mm:g} mm): flagged, not on this LV"
+            )

@@ -150,3 +150,49 @@ def flipped_faces(uv: np.ndarray, F: np.ndarray) -> np.ndarray:
     tot = float(np.abs(a2).sum())
     sign = 1.0 if a2.sum() >= 0 else -1.0
     return (a2 * sign < 0) & (np.abs(a2) > 1e-14 * tot / m)
+
+
+def nearest_on_segments(P: np.ndarray, A: np.ndarray, B: np.ndarray):
+    """Exact nearest point on a set of line segments ``A[j]–B[j]`` to each point ``P[i]``.
+
+    Works in any dimension d. A KD-tree over the segment midpoints gives, for each point, the
+    distance ``d0`` to the nearest midpoint; every segment within ``d0 + h_max`` of the point
+    (``h_max`` the largest half-length) is then evaluated exactly, so no segment can be missed
+    (a segment's points are within its half-length of its midpoint).
+
+    Parameters
+    ----------
+    P : (k, d) float64
+    A, B : (s, d) float64
+        Segment ends (zero-length segments are points).
+
+    Returns
+    -------
+    distance : (k,) float64
+    segment : (k,) int64
+        Index of the nearest segment.
+    t : (k,) float64
+        Position on it, 0 at ``A``, 1 at ``B``.
+    """
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(P, dtype=np.float64)
+    A = np.asarray(A, dtype=np.float64)
+    B = np.asarray(B, dtype=np.float64)
+    mid = 0.5 * (A + B)
+    half = 0.5 * np.linalg.norm(B - A, axis=1)
+    tree = cKDTree(mid)
+    d0, _ = tree.query(P)
+    cand = tree.query_ball_point(P, d0 + half.max() + 1e-12)
+    cnt = np.array([len(c) for c in cand], dtype=np.int64)
+    qi = np.repeat(np.arange(P.shape[0]), cnt)
+    sj = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand]) if qi.size else qi
+    AB = B[sj] - A[sj]
+    ab2 = np.einsum("ij,ij->i", AB, AB)
+    t = np.clip(
+        np.einsum("ij,ij->i", P[qi] - A[sj], AB) / np.where(ab2 > 0, ab2, 1.0), 0.0, 1.0
+    )
+    dist = np.linalg.norm(P[qi] - A[sj] - t[:, None] * AB, axis=1)
+    order = np.lexsort((dist, qi))
+    first = order[np.r_[True, qi[order][1:] != qi[order][:-1]]]
+    return dist[first], sj[first], t[first]

@@ -77,6 +77,9 @@ def plot_bullseye(
     vmax=None,
     show_mesh_outline: bool = True,
     dpi: int = 150,
+    veins=None,
+    scar=None,
+    leads=None,
 ):
     """Draw the AHA bull's-eye of a :class:`~cardiac_unfold.unfold.lv.Bullseye` result.
 
@@ -95,6 +98,16 @@ def plot_bullseye(
     show_mesh_outline : bool
         Draw the outer border of the mapped surface (the basal rim) as a thin line.
     dpi : int
+    veins : VeinMap, optional
+        Coronary veins (:func:`cardiac_unfold.mapping.lv_overlays.map_veins`): the 2D vein mesh
+        filled and the centrelines drawn in blue, clipped at the rim.
+    scar : ScarOverlay, optional
+        The 2D scar mesh, translucent white with a dark outline.
+    leads : LeadMap, optional
+        Electrodes as crosses with their ids; leads flagged far from the surface in red.
+
+    With any overlay and no ``values`` the segments are drawn in paler colours, so that blue
+    veins and white scar stand out; a legend names what is drawn.
 
     Returns
     -------
@@ -122,7 +135,10 @@ def plot_bullseye(
         # each triangle takes the segment of its 2D centroid: the borders follow the model exactly
         cen = xy[F].mean(axis=1)
         fseg = aha.segments_from_bullseye(cen, segments=segments, apex_cap=result.apex_cap)
-        colors = ListedColormap([SEGMENT_COLORS[k] for k in range(1, 18)])
+        pale = 0.55 if (veins is not None or scar is not None or leads is not None) else 0.0
+        colors = ListedColormap(
+            [tuple(pale + (1 - pale) * c for c in SEGMENT_COLORS[k]) for k in range(1, 18)]
+        )
         ax.tripcolor(
             tri,
             facecolors=fseg.astype(np.float64),
@@ -147,6 +163,7 @@ def plot_bullseye(
         pc = ax.tripcolor(tri, xf, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
         cb = fig.colorbar(pc, ax=ax, shrink=0.78, pad=0.08)
         cb.set_label(values_label or "value")
+    handles = _draw_overlays(ax, result, xy, F, veins=veins, scar=scar, leads=leads)
     for p in segment_outline_paths(segments=segments, apex_cap=result.apex_cap):
         ax.plot(p[:, 0], p[:, 1], color="black", lw=1.2, solid_capstyle="round")
     import matplotlib.patheffects as pe
@@ -165,6 +182,17 @@ def plot_bullseye(
         )
     for text, (tx, ty), ha, va in _ORIENTATION:
         ax.text(tx, ty, text, ha=ha, va=va, fontsize=11, fontweight="bold", color="#222222")
+    if leads is not None:
+        _draw_leads(ax, leads, handles)
+    if handles:
+        ax.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, 0.0),
+            ncol=2,
+            fontsize=8.5,
+            frameon=False,
+        )
     ax.set_aspect("equal")
     ax.set_xlim(-1.55, 1.55)
     ax.set_ylim(-1.62, 1.32)
@@ -185,6 +213,104 @@ def plot_bullseye(
         return fig
     _save(fig, path, dpi)  # writes atomically and closes the figure
     return fig
+
+
+def _draw_overlays(ax, result, xy, F, *, veins, scar, leads) -> list:
+    """Scar (translucent white, dark outline) and veins (blue mesh and centrelines, clipped at
+    the rim); returns the legend handles."""
+    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
+
+    from cardiac_unfold.mesh.topology import boundary_edges
+
+    handles = []
+    rim = Circle((0.0, 0.0), 1.0, transform=ax.transData)
+    if scar is not None and scar.faces.any():
+        Fs = F[scar.faces]
+        ax.add_collection(
+            PolyCollection(xy[Fs], facecolors=(1, 1, 1, 0.62), edgecolors="none", zorder=3)
+        )
+        be = boundary_edges(Fs)
+        ax.add_collection(
+            LineCollection(xy[be], colors="#333333", linewidths=0.9, zorder=3.1)
+        )
+        handles.append(
+            Patch(
+                facecolor=(1, 1, 1, 0.62),
+                edgecolor="#333333",
+                label=f"scar ({scar.area_mm2:.0f} mm², {scar.percent:.1f} %)",
+            )
+        )
+    elif scar is not None:
+        handles.append(Patch(facecolor="none", edgecolor="#333333", label="scar: none"))
+    if veins is not None:
+        blue = "#1f4fd8"
+        if veins.triangles.size:
+            # opaque enough, and edged, that a narrow vein footprint stays visible
+            pc = PolyCollection(
+                veins.uv[veins.triangles],
+                facecolors=(0.12, 0.31, 0.85, 0.8),
+                edgecolors=blue,
+                linewidths=0.5,
+                zorder=4,
+            )
+            pc.set_clip_path(rim)
+            ax.add_collection(pc)
+        seg = veins.centreline_segments() if veins.lines else np.zeros((0, 2), dtype=np.int64)
+        if seg.size:
+            lc = LineCollection(
+                veins.uv[seg], colors=blue, linewidths=2.4, zorder=4.2, capstyle="round"
+            )
+            lc.set_clip_path(rim)
+            ax.add_collection(lc)
+        handles.append(Line2D([], [], color=blue, lw=2.4, label="coronary veins"))
+    return handles
+
+
+def _draw_leads(ax, leads, handles) -> None:
+    import matplotlib.patheffects as pe
+    from matplotlib.lines import Line2D
+
+    halo = [pe.withStroke(linewidth=4, foreground="white")]
+    r = np.hypot(leads.uv[:, 0], leads.uv[:, 1])
+    ids = np.asarray(leads.ids, dtype=object)
+    off_plot = leads.far & ~(r <= 1.2)  # flagged and beyond the figure: named, not drawn
+    if off_plot.any():
+        names = ", ".join(
+            f"{n} ({d:.0f} mm)" for n, d in zip(ids[off_plot], leads.distance_mm[off_plot])
+        )
+        handles.append(
+            Line2D([], [], ls="none", label=f"off the LV, not drawn: {names}")
+        )
+    for far, color in ((False, "black"), (True, "#d62728")):
+        sel = (leads.far == far) & np.isfinite(r) & ~off_plot
+        if not sel.any():
+            continue
+        uv = leads.uv[sel]
+        ax.plot(
+            uv[:, 0], uv[:, 1], "x", ms=9, mew=2.4, color=color, zorder=6, path_effects=halo
+        )
+        for (u, v), name in zip(uv, ids[sel]):
+            ax.annotate(
+                str(name),
+                (u, v),
+                xytext=(5, 4),
+                textcoords="offset points",
+                fontsize=8.5,
+                fontweight="bold",
+                color=color,
+                zorder=6.1,
+                path_effects=halo,
+            )
+        label = (
+            "lead electrode"
+            if not far
+            else f"lead > {leads.far_mm:g} mm from the LV (flagged)"
+        )
+        handles.append(
+            Line2D([], [], marker="x", ls="none", ms=8, mew=2.2, color=color, label=label)
+        )
 
 
 def _save(fig, path, dpi):

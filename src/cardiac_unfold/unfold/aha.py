@@ -182,7 +182,8 @@ def segment_statistics(
     -------
     dict
         ``{"segment": [1, ...], "name": [...], "n_vertices": [...], "area_mm2": [...],
-        "area_share": [...], "mean": [...]}`` (``mean`` only with ``values``). Areas are
+        "area_share": [...], "mean": [...], "min": [...], "max": [...]}`` (``mean``, ``min``,
+        ``max`` only with ``values``; None for a segment without a finite value). Areas are
         barycentric vertex areas, so the shares sum to 1.
     """
     segments = check_segments(segments)
@@ -223,4 +224,55 @@ def segment_statistics(
                 np.where(sc > 0, sxu / np.maximum(sc, 1), np.nan),
             )
         out["mean"] = [float(m) if np.isfinite(m) else None for m in mean]
+        # min / max per segment: one sort by (segment, value), first and last of each segment
+        li, xi = lab[ok], x[ok]
+        o = np.lexsort((xi, li))
+        ls = li[o]
+        first = np.flatnonzero(np.r_[True, ls[1:] != ls[:-1]])
+        last = np.r_[first[1:] - 1, ls.size - 1]
+        mn = np.full(segments + 2, np.nan)
+        mx = np.full(segments + 2, np.nan)
+        if ls.size:
+            mn[ls[first]] = xi[o][first]
+            mx[ls[last]] = xi[o][last]
+        out["min"] = [float(v) if np.isfinite(v) else None for v in mn[ids]]
+        out["max"] = [float(v) if np.isfinite(v) else None for v in mx[ids]]
     return out
+
+
+def scar_statistics(V: np.ndarray, F: np.ndarray, labels, scar, *, segments: int = 16) -> dict:
+    """Scar area per AHA segment (barycentric vertex areas of the scar vertices, mm²) and its
+    share of the segment's area (%).
+
+    Parameters
+    ----------
+    V : (n, 3) float64, mm
+    F : (m, 3) int64
+    labels : (n,) int, AHA segment per vertex
+    scar : (n,) bool
+    segments : {16, 17}
+
+    Returns
+    -------
+    dict
+        ``area_mm2``, ``percent`` (of the whole LV), ``per_segment_area_mm2`` and
+        ``per_segment_percent`` (lists, segment 1 first; 0 for a segment without scar).
+    """
+    segments = check_segments(segments)
+    b = np.asarray(scar, dtype=bool)
+    if b.shape != (V.shape[0],):
+        raise MeshError(f"scar has shape {b.shape}; expected ({V.shape[0]},), one per vertex")
+    w = geometry.vertex_areas(V, F)
+    ids = np.arange(1, segments + 1)
+    lab = np.clip(np.asarray(labels).astype(np.int64), 0, segments + 1)
+    seg_area = np.bincount(lab, w, minlength=segments + 2)[ids]
+    scar_area = np.bincount(lab[b], w[b], minlength=segments + 2)[ids]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pct = np.where(seg_area > 0, 100.0 * scar_area / np.where(seg_area > 0, seg_area, 1), 0.0)
+    total = float(w.sum())
+    return {
+        "area_mm2": float(w[b].sum()),
+        "percent": 100.0 * float(w[b].sum()) / total if total > 0 else 0.0,
+        "per_segment_area_mm2": scar_area.tolist(),
+        "per_segment_percent": pct.tolist(),
+    }
