@@ -91,6 +91,77 @@ def stage_lv(out: Path, summary: dict) -> None:
     }
 
 
+def stage_lv_overlays(out: Path, summary: dict) -> None:
+    """CRT guidance on the LV phantom through the published command: a synthetic vein tree on
+    the epicardium at known angles, a scar patch, a wall-thickness scalar and pacing leads on the
+    branches (plus one stray position) → ``cardiac-unfold lv --veins --leads --scar --color
+    --json --png``; and the one-to-one check on tilted, bent and closed LV phantoms."""
+    import json
+
+    import numpy as np
+
+    from cardiac_unfold.cli import main as cli
+    from cardiac_unfold.unfold.lv import bullseye
+
+    d = out / "lv_overlays"
+    d.mkdir(parents=True, exist_ok=True)
+    ph = phantoms.lv_rv(n_vertices=8000)
+    tree = phantoms.vein_tree(ph)
+    scar = (np.abs(ph.angle_deg - 150.0) < 25.0) & (np.abs(ph.height_fraction - 0.55) < 0.12)
+    # a wall-thickness-like scalar (mm): 8 mm, thinner over the scar
+    thick = 8.0 + 3.0 * ph.height_fraction - 4.0 * scar
+    lv = ph.lv.with_point_data(scar=scar.astype(np.uint8), wall_thickness_mm=thick)
+    write_mesh(lv, d / "lv.vtp")
+    write_mesh(ph.rv, d / "rv.vtp")
+    rows = ["x,y,z,branch"] + [
+        f"{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{n}" for n, C in zip(tree.names, tree.centrelines) for p in C
+    ]
+    (d / "veins.csv").write_text("\n".join(rows) + "\n")
+    write_mesh(tree.tube, d / "veins_surface.vtp")
+    lat, ant, cs = tree.centrelines[1], tree.centrelines[0], tree.centrelines[3]
+    leads = [("LV1", lat[30]), ("LV2", lat[45]), ("ANT", ant[35]), ("CS", cs[60]),
+             ("stray", ph.base_center + 50.0 * ph.long_axis)]
+    (d / "leads.csv").write_text(
+        "id,x,y,z,t\n" + "".join(f"{i},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{k * 0.1:.1f}\n"
+                                 for k, (i, p) in enumerate(leads))
+    )
+    argv = ["lv", str(d / "lv.vtp"), "--rv", str(d / "rv.vtp"), "-o", str(d / "lv_bullseye.vtp"),
+            "--segments", "17", "--veins", str(d / "veins.csv"), "--leads", str(d / "leads.csv"),
+            "--scar", "scar", "--color", "wall_thickness_mm", "--cmap", "YlOrRd", "--color-label",
+            "wall thickness (mm)", "--json", str(d / "lv_overlays.json"), "--png",
+            str(d / "lv_overlays.png"), "--veins-out", str(d / "veins_2d.vtp"),
+            "--title", "LV phantom: veins, scar, leads on wall thickness"]
+    if cli(argv) != 0:
+        raise RuntimeError("cardiac-unfold lv with overlays failed")
+    res = json.loads((d / "lv_overlays.json").read_text())
+    one_to_one = {}
+    for name, kw in (("tilted_rim_30deg", {"rim_tilt_deg": 30.0}), ("bent_30deg", {"bend_deg": 30.0}),
+                     ("closed", {"closed": True})):
+        dp = phantoms.lv_rv_deformed(n_vertices=6000, **kw)
+        be = bullseye(dp.lv, dp.rv, segments=17, apex_cap=dp.apex_cap_fraction)
+        sid = be.mesh.point_data["source_id"]
+        ok = ~dp.near_border[sid]
+        one_to_one[name] = {
+            "n_flipped": be.n_flipped,
+            "valve_cap_faces": be.valve_cap_faces,
+            "segments_correct_away_from_borders": round(
+                float((be.aha_segment == dp.true_segments_17[sid])[ok].mean()), 4
+            ),
+        }
+    summary["lv_overlays"] = {
+        "files": ["lv_overlays/lv_overlays.png", "lv_overlays/lv_overlays.json",
+                  "lv_overlays/lv_bullseye.vtp", "lv_overlays/veins_2d.vtp",
+                  "lv_overlays/veins.csv", "lv_overlays/leads.csv",
+                  "lv_overlays/veins_surface.vtp"],
+        "n_flipped": res["n_flipped"],
+        "navigation_error_mm": res["navigation_error_mm"],
+        "leads": [{k: e[k] for k in ("id", "segment", "distance_mm", "far", "error_mm")}
+                  for e in res["leads"]],
+        "scar_percent": res["scar"]["percent"],
+        "one_to_one": one_to_one,
+    }
+
+
 def stage_la(out: Path, summary: dict) -> None:
     """LA phantom: closed surface opened by its labels at the veins and at the known MV plane,
     flattened onto the square and the disc in the standard layout; a synthetic PV-isolation
@@ -197,7 +268,7 @@ def stage_metrics(out: Path, summary: dict) -> None:
     }
 
 
-STAGES = [stage_phantoms, stage_lv, stage_la, stage_metrics]
+STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_metrics]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,6 +32,14 @@ examples:
   cardiac-unfold lv heart.vtp --labels class --lv-label 3 --rv-label 4 -o lv.vtp --png be.png
   cardiac-unfold lv heart_labels.nii.gz --lv-label 1 --rv-label 3 -o lv.vtp --png be.png
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_be.vtp --png scar.png --color scar --json segments.json
+  cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_be.vtp --veins cs_centrelines.vtp --leads leads.csv \\
+      --scar scar --color wall_thickness --cmap YlOrRd --json crt.json --png crt.png
+
+CRT overlays (Ma et al. 2012 §2.2, §4.1): --veins (centrelines or a vein surface) are mapped
+point by point with the bull's-eye transform and re-triangulated in 2D (Delaunay, edge-length rule
+sqrt(3) x --voxel-mm); --scar draws the 2D scar mesh and reports scar % per segment; --leads
+(x,y,z[,id,t]) gives each electrode's u,v, segment, distance to the LV surface (flagged beyond
+--far-mm) and, with --veins, the navigation error in mm to the nearest mapped vein.
 """
 
 
@@ -111,6 +119,12 @@ def add_parser(sub):
     )
     p.add_argument(
         "--color-label", metavar="TEXT", help="colour-bar label (default: the array name)"
+    )
+    p.add_argument(
+        "--cmap",
+        default="viridis",
+        metavar="NAME",
+        help="matplotlib colour map for --color (default viridis; YlOrRd keeps blue veins apart)",
     )
     p.add_argument("--title", metavar="TEXT", help="plot title")
     p.add_argument(
@@ -234,6 +248,11 @@ def run(args) -> int:
         check_output(args.png, kind="png")
     if args.json:
         check_output(args.json, kind="json")
+    if args.png and args.color:
+        import matplotlib
+
+        if args.cmap not in matplotlib.colormaps:
+            raise OptionError(f"--cmap {args.cmap}: no such matplotlib colour map (e.g. viridis, YlOrRd)")
     if args.veins_out:
         check_output(args.veins_out, inputs=[args.mesh, args.rv, args.veins])
         if not args.veins:
@@ -274,6 +293,7 @@ def run(args) -> int:
             values=values,
             values_label=args.color_label or args.color,
             title=args.title,
+            cmap=args.cmap,
             veins=overlays.get("veins"),
             scar=overlays.get("scar"),
             leads=overlays.get("leads"),
