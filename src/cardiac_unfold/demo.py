@@ -119,8 +119,10 @@ def stage_lv_overlays(out: Path, summary: dict) -> None:
     (d / "veins.csv").write_text("\n".join(rows) + "\n")
     write_mesh(tree.tube, d / "veins_surface.vtp")
     lat, ant, cs = tree.centrelines[1], tree.centrelines[0], tree.centrelines[3]
-    leads = [("LV1", lat[30]), ("LV2", lat[45]), ("ANT", ant[35]), ("CS", cs[60]),
-             ("stray", ph.base_center + 50.0 * ph.long_axis)]
+    # LV1/LV2 sit 1 mm off the lateral vein's centreline, across it (inside a ~3 mm vein): their
+    # navigation error is that offset as the map draws it; ANT and CS sit on their centrelines
+    leads = [("LV1", lat[30] + 1.0 * ph.anterior_dir), ("LV2", lat[45] - 1.0 * ph.anterior_dir),
+             ("ANT", ant[35]), ("CS", cs[60]), ("stray", ph.base_center + 50.0 * ph.long_axis)]
     (d / "leads.csv").write_text(
         "id,x,y,z,t\n" + "".join(f"{i},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{k * 0.1:.1f}\n"
                                  for k, (i, p) in enumerate(leads))

@@ -262,3 +262,39 @@ def test_the_transform_object_is_the_map():
     P2 = tr.origin + (B + 1.4 * (Q[inner] - B)) @ tr.frame.T  # 40 % farther out
     assert np.linalg.norm(P2 - res.mesh.V[inner], axis=1).min() > 3.0
     np.testing.assert_allclose(tr(P2), res.uv[inner], atol=1e-5)
+
+
+def test_locate_cli_refuses_points_on_a_fold(tmp_path, capsys):
+    import warnings
+
+    from cardiac_unfold.cli import main
+    from cardiac_unfold.mesh import write_mesh
+
+    ph, lv = _overhanging_lv()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CardiacUnfoldWarning)
+        res = bullseye(lv, ph.rv)
+    write_mesh(res.mesh, tmp_path / "be.vtp")
+    fl = res.mesh.cell_data["bullseye_flipped"].astype(bool)
+    on_fold = res.uv[res.mesh.F[fl][0]].mean(axis=0)
+    (tmp_path / "picks.csv").write_text(
+        f"u,v\n{float(on_fold[0])!r},{float(on_fold[1])!r}\n0.05,0.02\n"
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # the CLI prints a warning as one "warning:" line
+        rc = main(
+            [
+                "locate",
+                str(tmp_path / "be.vtp"),
+                "--uv",
+                str(tmp_path / "picks.csv"),
+                "-o",
+                str(tmp_path / "xyz.csv"),
+            ]
+        )
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "folded triangles" in err and "refused" in err  # the CLI's one warning line
+    rows = (tmp_path / "xyz.csv").read_text().splitlines()
+    assert rows[1].endswith(",,,-1")  # refused: empty x,y,z, face -1
+    assert not rows[2].endswith(",-1") and ",," not in rows[2]  # the good point is answered

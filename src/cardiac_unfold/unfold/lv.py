@@ -2,21 +2,23 @@
 
 Pipeline of :func:`bullseye` (every choice the paper leaves open is marked *choice*):
 
+0. **Closed LV** (no boundary): cut at its valve first, :func:`cut_valve_cap` (the flat basal
+   cap, reported as ``valve_cap_faces``/``valve_cap_area_mm2``); then as an open LV.
 1. **Long axis.** First eigenvector of the centred covariance of the LV vertices, each vertex
    weighted by its barycentric area (*choice*: area weighting makes the axis independent of mesh
-   density; the paper weights vertices equally). Its sign points apex → base: for an open mesh
-   the base is the side of the basal rim (the boundary loop with the longest perimeter); for a
-   closed mesh it is the side of the RV's area centroid, because the RV sits basally along the
-   LV (*choice*). The apex is the LV vertex lowest along the axis (paper, step 3).
+   density; the paper weights vertices equally). Its sign points apex → base, the side of the
+   basal rim (the boundary loop with the longest perimeter). The apex is the LV vertex lowest
+   along the axis (paper, step 3). *Choice:* the axis is then refined to the line from the apex to
+   the mitral centre (the AHA long axis; a tilted rim tilts the PCA axis by up to 19°).
 2. **Centre curve.** The LV is cut into ``n_sections`` equal slabs perpendicular to the axis from
    the apex to the base; a slab's centre is the area-weighted centroid of its LV vertices, kept
    only when they surround it (no empty angular run ≥ 90° in 15° bins, *choice*: a slab
    straddling a tilted basal rim is incomplete and its centroid is biased). The cubic Bézier
-   control points are ``P0`` = apex, ``P1``/``P2`` = section centres interpolated at 1/3 and 2/3
-   of the apex–base height H and placed exactly at those heights, ``P3`` = the mitral (basal)
-   centre: the length-weighted centroid of the basal rim for an open mesh, the centroid of the top
-   slab for a closed one (*choice*; the paper does not say which sections). The curve's height
-   along the axis is then exactly H·t.
+   control points (:func:`_control_points`) are ``P1``/``P2`` = section centres interpolated at
+   1/3 and 2/3 of the apex–base height H and placed exactly at those heights, ``P3`` = the mitral
+   (basal) centre, the length-weighted centroid of the basal rim (*choice*; the paper does not
+   say which sections), and ``P0`` the vertex lowest along the initial tangent ``P1 − P0``, so no
+   vertex lies behind the curve's start (*choice*).
 3. **RV insertions.** In each slab, the LV centre is the centre-curve point at the slab's height
    (*choice*: smoother than the raw LV centroid and defined in incomplete basal slabs too) and the
    RV centre the area centroid of the slab's RV vertices. The reference line joins them; seen from
@@ -27,19 +29,26 @@ Pipeline of :func:`bullseye` (every choice the paper leaves open is marked *choi
    sections at the valves are not crescents: their extremes are not insertions); the angles are
    unwrapped along the axis, slabs farther than max(10°, 3σ) from a robust (Tukey-bisquare)
    quadratic fit in height are rejected, and the rest median filtered (``median_window``).
-4. **Polar coordinates.** Each vertex is projected onto the curve: start at the curve point at its
-   height, then two vectorised Newton steps on ``(B(t) − X)·B′(t) = 0`` (*choice*; on the patient
-   meshes within 1e-7 of the global nearest point that :func:`project_onto_bezier` finds with a
-   KD-tree over curve samples). The radius is the normalised arc length from the apex
+4. **Polar coordinates** (:class:`BullseyeTransform`, the same for the LV's vertices and for any
+   3D point: veins, leads). Each point is projected onto the curve, continued along its end
+   tangents beyond the apex and the mitral centre: start at the curve point at its height, then
+   two vectorised Newton steps on ``(B(t) − X)·B′(t) = 0`` (*choice*; on the patient meshes
+   within 1e-7 of the global nearest point that :func:`project_onto_bezier` finds with a KD-tree
+   over curve samples). The raw radius is the normalised arc length from the apex
    (``radius="arclength"``, default, so the three AHA rings are equal thirds of the long axis) or
-   the raw Bézier parameter ``t`` (``radius="bezier_t"``, as in the paper; here the normalised
-   height). The angle θ is measured about the long axis in the plane perpendicular to it, from the
-   septal direction ``s`` (LV centroid → RV centroid, perpendicular to the axis),
-   counter-clockwise seen from the base (right-hand rule about ``a``), so the anterior direction
-   ``a × s`` is θ = +90°. The insertion angles are interpolated linearly in radius between the
-   valid slabs and held constant beyond them (the RV is shorter than the LV). The linear warp W(θ)
-   maps the septum between the insertions onto 120° (−60°…+60°) and the free wall onto 240°; the
-   display angle is φ = 180° − W(θ): septum at −x, anterior at +y, inferior at −y, lateral at +x.
+   the Bézier parameter ``t`` (``radius="bezier_t"``, as in the paper); beyond the mitral centre
+   it keeps growing (no clipping onto radius 1, which folded the map). The basal ring is then
+   stretched per angle so that the rim is radius 1 exactly (:func:`_rim_normalised`; the mid and
+   apical ring borders stay the AHA planes). The angle θ is measured about the long axis in the
+   plane perpendicular to it, from the septal direction ``s`` (LV centroid → RV centroid,
+   perpendicular to the axis), counter-clockwise seen from the base (right-hand rule about
+   ``a``), so the anterior direction ``a × s`` is θ = +90°. The insertion angles are
+   interpolated linearly in the bull's-eye radius between the valid slabs and held constant
+   beyond them (the RV is shorter than the LV). The linear warp W(θ) maps the septum between the
+   insertions onto 120° (−60°…+60°) and the free wall onto 240°; the display angle is
+   φ = 180° − W(θ): septum at −x, anterior at +y, inferior at −y, lateral at +x. Folded triangles
+   are counted; if the per-slab insertions fold the map it is made again with their robust
+   quadratic fit along the axis, and what still folds is a warning (``n_flipped``).
 5. **AHA segments** from the bull's-eye position (:mod:`cardiac_unfold.unfold.aha`).
 6. **Scale.** ``mm_per_unit`` = distance from the apex to the mitral centre along the axis
    (paper §4.1): a bull's-eye distance times it is an approximate distance in mm.
@@ -171,7 +180,8 @@ class Bullseye:
         ``bullseye`` (n, 2) float64 (unit disc, apex (0, 0), base radius 1, anterior +y, septum −x),
         ``source_id`` (n,) int64 and every input array.
     apex : (3,) float64, mm
-        The LV vertex lowest along the long axis (``P0``).
+        ``P0``, where the centre curve starts: the LV vertex lowest along the curve's initial
+        tangent (within about an edge of the vertex lowest along the long axis).
     base_center : (3,) float64, mm
         Mitral (basal) centre (``P3``).
     axis : (3,) float64
@@ -643,11 +653,11 @@ def cut_valve_cap(lv: Mesh, rv: Mesh, *, max_tilt_deg: float = 60.0) -> tuple[Me
 
 # ---------------------------------------------------------------------------------------------
 # internals
-def _basal_rim(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def _basal_rim(V: np.ndarray, F: np.ndarray, be: np.ndarray | None = None):
     """Vertices and length-weighted centroid of the boundary loop with the longest perimeter, or
-    None for a closed mesh."""
+    None for a closed mesh. ``be``: the boundary edges when already known."""
     n = V.shape[0]
-    be = topology.boundary_edges(F)
+    be = topology.boundary_edges(F) if be is None else be
     if be.size == 0:
         return None
     G = sp.coo_matrix((np.ones(be.shape[0]), (be[:, 0], be[:, 1])), shape=(n, n))
@@ -842,8 +852,10 @@ def bullseye(
     )
     apex_cap = aha.check_apex_cap(apex_cap)  # validated even when 16 segments ignore it
     cap_faces, cap_area = 0, 0.0
-    if topology.boundary_edges(lv.F).size == 0:  # closed: cut at the valve first
+    be = topology.boundary_edges(lv.F)  # one edge sort (0.14 s at 100k vertices), used twice
+    if be.size == 0:  # closed: cut at the valve first
         lv, cap_faces, cap_area = cut_valve_cap(lv, rv)
+        be = topology.boundary_edges(lv.F)
     V, F, VR = lv.V, lv.F, rv.V
     w = geometry.vertex_areas(V, F)
     wr = geometry.vertex_areas(VR, rv.F)
@@ -854,7 +866,7 @@ def bullseye(
     # 1. long axis, its sign, apex --------------------------------------------------------------
     a, mu, _ = principal_axis(V, w)  # unreferenced vertices weigh 0
     mu_rv = (wr[used_r, None] * VR[used_r]).sum(axis=0) / wr[used_r].sum()
-    rim = _basal_rim(V, F)
+    rim = _basal_rim(V, F, be)
     if (rim[1] - mu) @ a < 0 if rim is not None else (mu_rv - mu) @ a < 0:
         a = -a
     h = V @ a
