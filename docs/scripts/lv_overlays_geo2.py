@@ -34,7 +34,9 @@ def _branch(um, epi, phi_deg, r0, r1, n=120):
     """Endocardial points along a curve of the map (angle φ, radius r0 → r1), moved to the
     nearest epicardial point; resampled every ~1 mm."""
     t = np.linspace(0.0, 1.0, n)
-    phi = np.radians(np.interp(t, [0, 1], np.atleast_1d(phi_deg) if np.ndim(phi_deg) else [phi_deg, phi_deg]))
+    phi = np.radians(
+        np.interp(t, [0, 1], np.atleast_1d(phi_deg) if np.ndim(phi_deg) else [phi_deg, phi_deg])
+    )
     r = r0 + (r1 - r0) * t
     xyz = um.to_xyz(np.c_[r * np.cos(phi), r * np.sin(phi)]).xyz
     xyz = xyz[np.isfinite(xyz).all(axis=1)]
@@ -78,12 +80,15 @@ def main(out="docs/img/lv_overlays_geo2.png") -> int:
     # wall thickness: distance from each endocardial vertex to the epicardium, or across the
     # septum to the RV endocardium where that is nearer (mm)
     thick = np.minimum(
-        epi.nearest(res.mesh.V).distance_mm, SurfaceLocator(rv.V, rv.F).nearest(res.mesh.V).distance_mm
+        epi.nearest(res.mesh.V).distance_mm,
+        SurfaceLocator(rv.V, rv.F).nearest(res.mesh.V).distance_mm,
     )
     # leads: LV lead tip and ring in the lateral branch, one in the posterolateral branch, a CS
     # electrode, and one stray position 40 mm outside the heart (flagged)
     lat, pl, cs = lines[2], lines[3], lines[4]
-    L = np.vstack([lat[len(lat) // 2], lat[len(lat) * 3 // 4], pl[len(pl) * 2 // 3], cs[len(cs) * 2 // 3]])
+    L = np.vstack(
+        [lat[len(lat) // 2], lat[len(lat) * 3 // 4], pl[len(pl) * 2 // 3], cs[len(cs) * 2 // 3]]
+    )
     stray = res.base_center + 40.0 * res.axis
     leads = nav.locate(np.vstack([L, stray]), ids=["LV1", "LV2", "PL", "CS", "stray"], veins=vm)
     plot_bullseye(

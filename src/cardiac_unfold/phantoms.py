@@ -1347,8 +1347,12 @@ def lv_rv_deformed(
     cap_f = base.apex_cap_fraction
     seg16, seg17 = (
         aha_segments(
-            base.angle_deg, eta, insertion_half_angle_deg=h, insertion_offset_deg=off,
-            apex_cap_fraction=cap_f, n_segments=n,
+            base.angle_deg,
+            eta,
+            insertion_half_angle_deg=h,
+            insertion_offset_deg=off,
+            apex_cap_fraction=cap_f,
+            n_segments=n,
         )
         for n in (16, 17)
     )
@@ -1377,8 +1381,10 @@ def lv_rv_deformed(
         Fc = []
         for r0, r1 in zip(rings[:-1], rings[1:]):
             j = np.arange(m)
-            Fc += [np.stack([r0[j], r0[(j + 1) % m], r1[j]], 1),
-                   np.stack([r0[(j + 1) % m], r1[(j + 1) % m], r1[j]], 1)]
+            Fc += [
+                np.stack([r0[j], r0[(j + 1) % m], r1[j]], 1),
+                np.stack([r0[(j + 1) % m], r1[(j + 1) % m], r1[j]], 1),
+            ]
         last = rings[-1]
         j = np.arange(m)
         Fc.append(np.stack([last[j], last[(j + 1) % m], np.full(m, centre)], 1))
@@ -1402,7 +1408,9 @@ def lv_rv_deformed(
 
         def bent(P):
             z, u, w = P @ a, P @ d, P @ dp
-            c_ = ((1 - np.cos(kappa * z)) / kappa)[:, None] * d + (np.sin(kappa * z) / kappa)[:, None] * a
+            c_ = ((1 - np.cos(kappa * z)) / kappa)[:, None] * d + (np.sin(kappa * z) / kappa)[
+                :, None
+            ] * a
             N = np.cos(kappa * z)[:, None] * d - np.sin(kappa * z)[:, None] * a
             return c_ + u[:, None] * N + w[:, None] * dp
 
@@ -1532,7 +1540,11 @@ def vein_tree(
         n = np.stack([rho / b**2, (z - c) / c**2], axis=1)
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         rr, zz = rho + offset * n[:, 0], z + offset * n[:, 1]
-        return (rr * np.cos(al))[:, None] * s_dir + (rr * np.sin(al))[:, None] * ant + zz[:, None] * ph.long_axis
+        return (
+            (rr * np.cos(al))[:, None] * s_dir
+            + (rr * np.sin(al))[:, None] * ant
+            + zz[:, None] * ph.long_axis
+        )
 
     lines, names, angs, etas = [], [], [], []
     for name, a0, a1, e0, e1 in branches:
@@ -1557,7 +1569,9 @@ def vein_tree(
         N1 = np.cross(T, ref)
         N1 /= np.linalg.norm(N1, axis=1, keepdims=True)
         N2 = np.cross(T, N1)
-        ring = C[:, None, :] + rad * (np.cos(ang)[None, :, None] * N1[:, None] + np.sin(ang)[None, :, None] * N2[:, None])
+        ring = C[:, None, :] + rad * (
+            np.cos(ang)[None, :, None] * N1[:, None] + np.sin(ang)[None, :, None] * N2[:, None]
+        )
         k = C.shape[0]
         idx = base + np.arange(k * m).reshape(k, m)
         j, jn = np.arange(m), (np.arange(m) + 1) % m

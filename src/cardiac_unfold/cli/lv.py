@@ -252,7 +252,9 @@ def run(args) -> int:
         import matplotlib
 
         if args.cmap not in matplotlib.colormaps:
-            raise OptionError(f"--cmap {args.cmap}: no such matplotlib colour map (e.g. viridis, YlOrRd)")
+            raise OptionError(
+                f"--cmap {args.cmap}: no such matplotlib colour map (e.g. viridis, YlOrRd)"
+            )
     if args.veins_out:
         check_output(args.veins_out, inputs=[args.mesh, args.rv, args.veins])
         if not args.veins:

@@ -189,9 +189,7 @@ def nearest_on_segments(P: np.ndarray, A: np.ndarray, B: np.ndarray):
     sj = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand]) if qi.size else qi
     AB = B[sj] - A[sj]
     ab2 = np.einsum("ij,ij->i", AB, AB)
-    t = np.clip(
-        np.einsum("ij,ij->i", P[qi] - A[sj], AB) / np.where(ab2 > 0, ab2, 1.0), 0.0, 1.0
-    )
+    t = np.clip(np.einsum("ij,ij->i", P[qi] - A[sj], AB) / np.where(ab2 > 0, ab2, 1.0), 0.0, 1.0)
     dist = np.linalg.norm(P[qi] - A[sj] - t[:, None] * AB, axis=1)
     order = np.lexsort((dist, qi))
     first = order[np.r_[True, qi[order][1:] != qi[order][:-1]]]

@@ -232,9 +232,7 @@ def _draw_overlays(ax, result, xy, F, *, veins, scar, leads) -> list:
             PolyCollection(xy[Fs], facecolors=(1, 1, 1, 0.62), edgecolors="none", zorder=3)
         )
         be = boundary_edges(Fs)
-        ax.add_collection(
-            LineCollection(xy[be], colors="#333333", linewidths=0.9, zorder=3.1)
-        )
+        ax.add_collection(LineCollection(xy[be], colors="#333333", linewidths=0.9, zorder=3.1))
         handles.append(
             Patch(
                 facecolor=(1, 1, 1, 0.62),
@@ -280,17 +278,13 @@ def _draw_leads(ax, leads, handles) -> None:
         names = ", ".join(
             f"{n} ({d:.0f} mm)" for n, d in zip(ids[off_plot], leads.distance_mm[off_plot])
         )
-        handles.append(
-            Line2D([], [], ls="none", label=f"off the LV, not drawn: {names}")
-        )
+        handles.append(Line2D([], [], ls="none", label=f"off the LV, not drawn: {names}"))
     for far, color in ((False, "black"), (True, "#d62728")):
         sel = (leads.far == far) & np.isfinite(r) & ~off_plot
         if not sel.any():
             continue
         uv = leads.uv[sel]
-        ax.plot(
-            uv[:, 0], uv[:, 1], "x", ms=9, mew=2.4, color=color, zorder=6, path_effects=halo
-        )
+        ax.plot(uv[:, 0], uv[:, 1], "x", ms=9, mew=2.4, color=color, zorder=6, path_effects=halo)
         for (u, v), name in zip(uv, ids[sel]):
             ax.annotate(
                 str(name),
@@ -303,11 +297,7 @@ def _draw_leads(ax, leads, handles) -> None:
                 zorder=6.1,
                 path_effects=halo,
             )
-        label = (
-            "lead electrode"
-            if not far
-            else f"lead > {leads.far_mm:g} mm from the LV (flagged)"
-        )
+        label = "lead electrode" if not far else f"lead > {leads.far_mm:g} mm from the LV (flagged)"
         handles.append(
             Line2D([], [], marker="x", ls="none", ms=8, mew=2.2, color=color, label=label)
         )

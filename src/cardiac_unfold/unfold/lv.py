@@ -772,6 +772,127 @@ def _check_scale(V: np.ndarray, name: str) -> None:
         )
 
 
+@dataclass(frozen=True, eq=False)
+class _Insertions:
+    """RV insertion angles (radians) of the usable slabs ``vidx`` (filtered ``va``/``vi`` and their
+    robust quadratic fits), per-slab arrays for the result, and the landmark points."""
+
+    vidx: np.ndarray
+    va: np.ndarray
+    vi: np.ndarray
+    fit_a: np.ndarray
+    fit_i: np.ndarray
+    valid: np.ndarray
+    th_ant: np.ndarray
+    th_inf: np.ndarray
+    ins_pts: np.ndarray
+
+
+def _rv_insertions(
+    VR,
+    wr,
+    used_r,
+    apex,
+    frame,
+    cf,
+    H,
+    dz,
+    zk,
+    lv_ok,
+    lv_rad,
+    *,
+    n_sections,
+    min_section_points,
+    median_window,
+    max_rv_gap_mm,
+) -> _Insertions:
+    """Step 3 of :func:`bullseye`: the two RV insertion landmarks of every slab (see the module
+    docstring), with the plausibility checks that raise :class:`LandmarkError`."""
+    QR = (VR - apex) @ frame
+    kr = np.floor(QR[:, 2] / dz).astype(np.int64)
+    idx_r = np.flatnonzero(used_r & (kr >= 0) & (kr < n_sections))
+    kr = kr[idx_r]
+    if idx_r.size == 0:
+        raise LandmarkError(
+            "the RV does not touch the LV's side: no RV vertex lies between the LV's apex and base"
+            " levels; are both meshes from the same case, in the same coordinates and units?"
+        )
+    Ck = bezier_points(cf, zk / H)  # LV centre of each slab: the curve point at its height
+    cnt_r = np.bincount(kr, minlength=n_sections)
+    wrk = wr[idx_r]
+    wr_sum = np.maximum(np.bincount(kr, wrk, minlength=n_sections), 1e-300)
+    rx = np.bincount(kr, wrk * QR[idx_r, 0], minlength=n_sections) / wr_sum
+    ry = np.bincount(kr, wrk * QR[idx_r, 1], minlength=n_sections) / wr_sum
+    gam = np.arctan2(ry - Ck[:, 1], rx - Ck[:, 0])  # each slab's reference line LV → RV centre
+    drx = QR[idx_r, 0] - Ck[kr, 0]
+    dry = QR[idx_r, 1] - Ck[kr, 1]
+    alpha = np.mod(np.arctan2(dry, drx) - gam[kr] + np.pi, 2 * np.pi) - np.pi
+    rho = np.hypot(drx, dry)
+    # radial distance of each RV vertex outside the LV wall (mean radius of its slab); a cheap
+    # stand-in for the RV–LV distance, exact for circular sections
+    wall = np.interp(zk, zk[lv_ok], lv_rad[lv_ok])[kr]
+    gap_mm = float((rho - wall).min())
+    if gap_mm > max_rv_gap_mm:
+        raise LandmarkError(
+            f"the RV does not touch the LV's side: it is {gap_mm:.1f} mm from the LV wall at the"
+            f" nearest (allowed: max_rv_gap_mm = {max_rv_gap_mm:g} mm); are both meshes from the"
+            " same case, in the same coordinates and units?"
+        )
+    inside = rho < 0.8 * wall
+    if idx_r.size and inside.mean() > 0.5:
+        raise LandmarkError(
+            f"{100 * inside.mean():.0f} % of the RV vertices lie inside the LV cavity: LV and RV"
+            " swapped, or an RV that is not beside the LV"
+        )
+    imax, imin = _group_argextreme(kr, alpha, n_sections)
+    ok_r = cnt_r >= min_section_points
+    a_max = np.where(ok_r, alpha[np.maximum(imax, 0)] if idx_r.size else 0.0, np.nan)
+    a_min = np.where(ok_r, alpha[np.maximum(imin, 0)] if idx_r.size else 0.0, np.nan)
+    span = a_max - a_min
+    surround = ok_r & (span >= np.radians(330.0))
+    if ok_r.any() and surround[ok_r].mean() > 0.5:
+        raise LandmarkError(
+            "the RV surrounds the LV in most cross-sections (no free wall left): pass the RV"
+            " surface, not a biventricular or epicardial surface"
+        )
+    cand = ok_r & ~surround & (span > np.radians(10.0))
+    if not cand.any():
+        raise LandmarkError(
+            f"no cross-section has ≥ {min_section_points} RV vertices beside the LV, so the RV"
+            " insertions cannot be found: does the RV overlap the LV along its long axis?"
+        )
+    # the RV's tip (and any partial basal section) is not a crescent: its angular extremes are
+    # not the insertions; such slabs count as beyond the RV (their angles are held)
+    valid = cand & (span >= 0.5 * np.median(span[cand]))
+    vidx = np.flatnonzero(valid)
+    va = np.unwrap(gam[vidx] + a_max[vidx])
+    vi = np.unwrap(gam[vidx] + a_min[vidx])
+    va += 2 * np.pi * np.round((np.pi / 3 - np.median(va)) / (2 * np.pi))
+    vi += 2 * np.pi * np.round((-np.pi / 3 - np.median(vi)) / (2 * np.pi))
+    keep_a, fit_a = _robust_quadratic(zk[vidx], va, min_tol=np.radians(10.0))
+    keep_i, fit_i = _robust_quadratic(zk[vidx], vi, min_tol=np.radians(10.0))
+    keep = keep_a & keep_i
+    vidx, va, vi, fit_a, fit_i = vidx[keep], va[keep], vi[keep], fit_a[keep], fit_i[keep]
+    if median_window > 1 and va.size > 2:
+        wdw = min(median_window, va.size if va.size % 2 else va.size - 1)
+        va = median_filter(va, size=wdw, mode="nearest")
+        vi = median_filter(vi, size=wdw, mode="nearest")
+    ok_span = (va - vi > np.radians(10.0)) & (va - vi < np.radians(350.0))
+    if not ok_span.any():
+        raise LandmarkError("the RV insertion angles are inconsistent in every cross-section")
+    vidx, va, vi = vidx[ok_span], va[ok_span], vi[ok_span]
+    fit_a, fit_i = fit_a[ok_span], fit_i[ok_span]
+    valid = np.zeros(n_sections, dtype=bool)
+    valid[vidx] = True
+    th_ant = np.full(n_sections, np.nan)
+    th_inf = np.full(n_sections, np.nan)
+    th_ant[vidx], th_inf[vidx] = va, vi
+    ins_pts = np.full((n_sections, 2, 3), np.nan)
+    ins_pts[vidx, 0] = VR[idx_r[imax[vidx]]]
+    ins_pts[vidx, 1] = VR[idx_r[imin[vidx]]]
+    return _Insertions(vidx, va, vi, fit_a, fit_i, valid, th_ant, th_inf, ins_pts)
+
+
 # ---------------------------------------------------------------------------------------------
 def bullseye(
     lv: Mesh,
@@ -931,7 +1052,9 @@ def bullseye(
         )
     lv_rad = np.bincount(kb, np.hypot(dxb, dyb), minlength=n_sections) / np.maximum(cnt, 1)
     zk = (np.arange(n_sections) + 0.5) * dz
-    ctrl = _control_points(V, used, apex_idx, base_center, frame, H, zk[lv_ok], cx[lv_ok], cy[lv_ok])
+    ctrl = _control_points(
+        V, used, apex_idx, base_center, frame, H, zk[lv_ok], cx[lv_ok], cy[lv_ok]
+    )
     cf = (ctrl - apex) @ frame  # control points in the (s, ant, a) frame; heights ~0, H/3, 2H/3, H
     ts = np.linspace(0.0, 1.0, _N_CURVE_SAMPLES)
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(bezier_points(cf, ts), axis=0), axis=1))]
@@ -948,88 +1071,25 @@ def bullseye(
         )
 
     # 3. RV insertions per slab -----------------------------------------------------------------
-    QR = (VR - apex) @ frame
-    kr = np.floor(QR[:, 2] / dz).astype(np.int64)
-    idx_r = np.flatnonzero(used_r & (kr >= 0) & (kr < n_sections))
-    kr = kr[idx_r]
-    if idx_r.size == 0:
-        raise LandmarkError(
-            "the RV does not touch the LV's side: no RV vertex lies between the LV's apex and base"
-            " levels; are both meshes from the same case, in the same coordinates and units?"
-        )
-    Ck = bezier_points(cf, zk / H)  # LV centre of each slab: the curve point at its height
-    cnt_r = np.bincount(kr, minlength=n_sections)
-    wrk = wr[idx_r]
-    wr_sum = np.maximum(np.bincount(kr, wrk, minlength=n_sections), 1e-300)
-    rx = np.bincount(kr, wrk * QR[idx_r, 0], minlength=n_sections) / wr_sum
-    ry = np.bincount(kr, wrk * QR[idx_r, 1], minlength=n_sections) / wr_sum
-    gam = np.arctan2(ry - Ck[:, 1], rx - Ck[:, 0])  # each slab's reference line LV → RV centre
-    drx = QR[idx_r, 0] - Ck[kr, 0]
-    dry = QR[idx_r, 1] - Ck[kr, 1]
-    alpha = np.mod(np.arctan2(dry, drx) - gam[kr] + np.pi, 2 * np.pi) - np.pi
-    rho = np.hypot(drx, dry)
-    # radial distance of each RV vertex outside the LV wall (mean radius of its slab); a cheap
-    # stand-in for the RV–LV distance, exact for circular sections
-    wall = np.interp(zk, zk[lv_ok], lv_rad[lv_ok])[kr]
-    gap_mm = float((rho - wall).min())
-    if gap_mm > max_rv_gap_mm:
-        raise LandmarkError(
-            f"the RV does not touch the LV's side: it is {gap_mm:.1f} mm from the LV wall at the"
-            f" nearest (allowed: max_rv_gap_mm = {max_rv_gap_mm:g} mm); are both meshes from the"
-            " same case, in the same coordinates and units?"
-        )
-    inside = rho < 0.8 * wall
-    if idx_r.size and inside.mean() > 0.5:
-        raise LandmarkError(
-            f"{100 * inside.mean():.0f} % of the RV vertices lie inside the LV cavity: LV and RV"
-            " swapped, or an RV that is not beside the LV"
-        )
-    imax, imin = _group_argextreme(kr, alpha, n_sections)
-    ok_r = cnt_r >= min_section_points
-    a_max = np.where(ok_r, alpha[np.maximum(imax, 0)] if idx_r.size else 0.0, np.nan)
-    a_min = np.where(ok_r, alpha[np.maximum(imin, 0)] if idx_r.size else 0.0, np.nan)
-    span = a_max - a_min
-    surround = ok_r & (span >= np.radians(330.0))
-    if ok_r.any() and surround[ok_r].mean() > 0.5:
-        raise LandmarkError(
-            "the RV surrounds the LV in most cross-sections (no free wall left): pass the RV"
-            " surface, not a biventricular or epicardial surface"
-        )
-    cand = ok_r & ~surround & (span > np.radians(10.0))
-    if not cand.any():
-        raise LandmarkError(
-            f"no cross-section has ≥ {min_section_points} RV vertices beside the LV, so the RV"
-            " insertions cannot be found: does the RV overlap the LV along its long axis?"
-        )
-    # the RV's tip (and any partial basal section) is not a crescent: its angular extremes are
-    # not the insertions; such slabs count as beyond the RV (their angles are held)
-    valid = cand & (span >= 0.5 * np.median(span[cand]))
-    vidx = np.flatnonzero(valid)
-    va = np.unwrap(gam[vidx] + a_max[vidx])
-    vi = np.unwrap(gam[vidx] + a_min[vidx])
-    va += 2 * np.pi * np.round((np.pi / 3 - np.median(va)) / (2 * np.pi))
-    vi += 2 * np.pi * np.round((-np.pi / 3 - np.median(vi)) / (2 * np.pi))
-    keep_a, fit_a = _robust_quadratic(zk[vidx], va, min_tol=np.radians(10.0))
-    keep_i, fit_i = _robust_quadratic(zk[vidx], vi, min_tol=np.radians(10.0))
-    keep = keep_a & keep_i
-    vidx, va, vi, fit_a, fit_i = vidx[keep], va[keep], vi[keep], fit_a[keep], fit_i[keep]
-    if median_window > 1 and va.size > 2:
-        wdw = min(median_window, va.size if va.size % 2 else va.size - 1)
-        va = median_filter(va, size=wdw, mode="nearest")
-        vi = median_filter(vi, size=wdw, mode="nearest")
-    ok_span = (va - vi > np.radians(10.0)) & (va - vi < np.radians(350.0))
-    if not ok_span.any():
-        raise LandmarkError("the RV insertion angles are inconsistent in every cross-section")
-    vidx, va, vi = vidx[ok_span], va[ok_span], vi[ok_span]
-    fit_a, fit_i = fit_a[ok_span], fit_i[ok_span]
-    valid = np.zeros(n_sections, dtype=bool)
-    valid[vidx] = True
-    th_ant = np.full(n_sections, np.nan)
-    th_inf = np.full(n_sections, np.nan)
-    th_ant[vidx], th_inf[vidx] = va, vi
-    ins_pts = np.full((n_sections, 2, 3), np.nan)
-    ins_pts[vidx, 0] = VR[idx_r[imax[vidx]]]
-    ins_pts[vidx, 1] = VR[idx_r[imin[vidx]]]
+    ins = _rv_insertions(
+        VR,
+        wr,
+        used_r,
+        apex,
+        frame,
+        cf,
+        H,
+        dz,
+        zk,
+        lv_ok,
+        lv_rad,
+        n_sections=n_sections,
+        min_section_points=min_section_points,
+        median_window=median_window,
+        max_rv_gap_mm=max_rv_gap_mm,
+    )
+    vidx, va, vi, fit_a, fit_i = ins.vidx, ins.va, ins.vi, ins.fit_a, ins.fit_i
+    valid, th_ant, th_inf, ins_pts = ins.valid, ins.th_ant, ins.th_inf, ins.ins_pts
     r_k = np.interp(zk / H, ts, rad_of_t)
 
     # 4. per-vertex polar coordinates, 5. segments -------------------------------------------------
