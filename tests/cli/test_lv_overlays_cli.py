@@ -54,16 +54,16 @@ def _run(capsys, *argv):
     return rc, out, err
 
 
+def _lv(capsys, f, *extra):
+    """``cardiac-unfold lv`` on the fixture's LV and RV, output be.vtp, with ``extra`` options."""
+    return _run(capsys, "lv", f / "lv.vtp", "--rv", f / "rv.vtp", "-o", f / "be.vtp", *extra)
+
+
 def test_overlays_end_to_end(files, capsys):
     f = files
-    rc, out, err = _run(
+    rc, out, err = _lv(
         capsys,
-        "lv",
-        f / "lv.vtp",
-        "--rv",
-        f / "rv.vtp",
-        "-o",
-        f / "be.vtp",
+        f,
         "--segments",
         "17",
         "--veins",
@@ -136,3 +136,22 @@ def test_overlay_errors_exit_2_with_one_line(files, capsys, extra, match):
     assert err.startswith("error:") and len(err.strip().splitlines()) == 1
     assert match in err
     assert not (files / "o.vtp").exists()
+
+
+def test_leads_without_veins_have_no_error(files, capsys):
+    f = files
+    rc, out, err = _lv(
+        capsys,
+        f,
+        "--leads",
+        f / "leads.csv",
+        "--json",
+        f / "be.json",
+        "--lead-mapping",
+        "nearest",
+    )
+    assert rc == 0, err
+    d = json.loads((f / "be.json").read_text())
+    assert all(e["error_mm"] is None for e in d["leads"])
+    assert d["navigation_error_mm"] == {"mean": None, "sd": None, "n": 0}
+    assert d["lead_mapping"] == "nearest" and "veins" not in d

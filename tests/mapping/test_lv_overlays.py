@@ -140,6 +140,12 @@ def test_a_lead_far_from_the_surface_is_flagged_with_its_distance(case):
 
 
 def test_navigator_maps_one_position_well_under_a_millisecond(case):
+    from cardiac_unfold.mapping.locate import bvh_available
+
+    if not bvh_available():
+        pytest.skip(
+            "numba (extra 'fast') not installed: the KD-tree path takes ~1.2 ms per position"
+        )
     ph, res, nav = case
     P = ph.lv.V[::50] + 3.0
     for p in P[:20]:

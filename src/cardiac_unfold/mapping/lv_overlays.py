@@ -229,9 +229,11 @@ class LeadMap:
 class Navigator:
     """Positions → bull's-eye, with the transform and one surface locator kept ready.
 
-    Build once per unfold (the locator's KD-tree, a few ms on 10k triangles), then map one
-    position or many: one position takes ~0.2 ms (``tests/mapping/test_lv_overlays.py`` asserts
-    under 1 ms). The live-navigation server streams catheter positions into :meth:`position`.
+    Build once per unfold (the compiled BVH: ~0.5 s the first time numba compiles it), then map
+    one position or many: one position takes ~0.4 ms (0.08 ms the exact closest point, 0.26 ms
+    the transform; ``tests/mapping/test_lv_overlays.py`` asserts under 1 ms). Without numba
+    (extra ``fast``) the KD-tree locator is used: ~1.2 ms per position. The live-navigation
+    server streams catheter positions into :meth:`position`.
 
     Parameters
     ----------
