@@ -122,6 +122,9 @@ def test_leads_on_the_branches_have_sub_half_mm_navigation_error(case):
     np.testing.assert_allclose(near.uv, uv, atol=1e-12)
     np.testing.assert_allclose(near.distance_mm, dist, atol=1e-12)
     assert near.mapping == "nearest" and np.isfinite(near.error_mm).all()
+    # ... and it is the worse choice for navigation: the wall-normal foot point of a lead 8 mm
+    # out is not where the radial transform puts its vein (measured up to 0.66 mm on the CS)
+    assert np.nanmax(near.error_mm) > 0.2 > 20 * np.nanmax(lm.error_mm)
 
 
 def test_a_lead_far_from_the_surface_is_flagged_with_its_distance(case):

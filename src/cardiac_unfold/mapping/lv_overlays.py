@@ -25,7 +25,8 @@ one :class:`~cardiac_unfold.mapping.locate.SurfaceLocator` of the LV):
   transform, exactly as the veins are mapped, so a lead inside a vein lands on the mapped vein;
   ``mapping="nearest"`` takes the map position of the nearest LV surface point (for a lead in an
   epicardial vein 8 mm off the endocardium that point lies along the wall normal, not along the
-  radius, and moves the lead by up to a few mm on the map relative to its vein near the apex).
+  radius, and moves the lead on the map relative to its vein: on the phantom up to 0.66 mm on the
+  coronary sinus, against ≤ 0.007 mm for ``radial``).
 * **Navigation error** (paper §4.1): the 2D distance between each mapped lead and the nearest
   mapped vein centreline, in mm by the bull's-eye scale (radius 1 = the apex–mitral distance along
   the long axis, ``mm_per_unit``), and its mean ± SD over the leads near the surface (the paper:
