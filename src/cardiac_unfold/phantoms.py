@@ -1575,9 +1575,10 @@ def vein_tree(
         k = C.shape[0]
         idx = base + np.arange(k * m).reshape(k, m)
         j, jn = np.arange(m), (np.arange(m) + 1) % m
-        for i in range(k - 1):  # k - 1 strips per branch (a few hundred), each vectorised
-            Ft.append(np.c_[idx[i, j], idx[i + 1, j], idx[i, jn]])
-            Ft.append(np.c_[idx[i, jn], idx[i + 1, j], idx[i + 1, jn]])
+        a0, a1 = idx[:-1][:, j], idx[:-1][:, jn]  # ring i, corners j and j + 1
+        b0, b1 = idx[1:][:, j], idx[1:][:, jn]  # ring i + 1
+        Ft.append(np.stack([a0, b0, a1], axis=-1).reshape(-1, 3))
+        Ft.append(np.stack([a1, b0, b1], axis=-1).reshape(-1, 3))
         caps = base + k * m + np.array([0, 1])
         Ft.append(np.c_[np.full(m, caps[0]), idx[0, jn], idx[0, j]])
         Ft.append(np.c_[np.full(m, caps[1]), idx[-1, j], idx[-1, jn]])

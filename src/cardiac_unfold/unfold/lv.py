@@ -538,7 +538,7 @@ def _rim_normalised(rho, theta, rim_theta, rim_rho) -> np.ndarray:
     return r
 
 
-def _warn_folds(flipped, F, r, open_lv):
+def _warn_folds(flipped, F, r):
     """One warning naming where the folded triangles are and the likely cause."""
     rf = r[F[flipped]].mean(axis=1)
     n_base = int((rf > 0.9).sum())
@@ -1129,7 +1129,7 @@ def bullseye(
         th_ant[vidx], th_inf[vidx] = fit_a, fit_i
     seg = aha.segments_from_polar(r_v, np.degrees(phi), segments=segments, apex_cap=apex_cap)
     if flipped.any():
-        _warn_folds(flipped, F, r_v, rim is not None)
+        _warn_folds(flipped, F, r_v)
 
     out = lv.with_point_data(aha_segment=seg, bullseye=xy, source_id=lv.source_id())
     out = out.replace(cell_data={**out.cell_data, "bullseye_flipped": flipped.astype(np.uint8)})
