@@ -71,6 +71,8 @@ __all__ = [
     "aha_segments",
     "make_phantom",
     "get",
+    "DEPhantom",
+    "de_mri_la",
 ]
 
 #: Names accepted by :func:`make_phantom` (and the ``cardiac-unfold phantom NAME`` command).
@@ -1289,3 +1291,220 @@ def make_phantom(name: str, *, resolution: float | None = None, seed: int = 0) -
                 resolution = int(resolution)
             kw["n_vertices"] = resolution
     return get(name, **kw)
+
+
+# --------------------------------------------------------------------------------------------
+# synthetic DE-MRI around the LA phantom
+# --------------------------------------------------------------------------------------------
+
+#: blood pool, healthy wall, enhanced (scar) wall and surrounding tissue (arbitrary units)
+DE_INTENSITIES = {"blood": 100.0, "wall": 40.0, "scar": 260.0, "background": 30.0}
+#: ablation rings around each PV pair (distance from the pair's ostium circles, mm) and the gaps
+#: left in them: (pair, angle about the pair's axis in degrees from superior, width in degrees)
+DE_RING_MM = (3.0, 8.0)
+DE_GAPS = (("left", 0.0, 30.0), ("left", 180.0, 30.0), ("right", 180.0, 30.0))
+#: isolated enhanced patches: (name, direction from the LA centre, radius mm)
+DE_PATCHES = (("posterior", (0.0, 1.0, -0.5), 6.0), ("anterior", (-0.4, -1.0, 0.45), 5.0))
+DE_PAIRS = {"left": ("LSPV", "LIPV"), "right": ("RSPV", "RIPV")}
+
+
+def _rotation(axis, angle_deg: float) -> np.ndarray:
+    k = _unit(axis)
+    a = math.radians(angle_deg)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(a) * K + (1.0 - math.cos(a)) * (K @ K)
+
+
+def _circle_distance(P: np.ndarray, o: Ostium) -> np.ndarray:
+    w = P - o.center
+    h = w @ o.normal
+    rho = np.linalg.norm(w - h[:, None] * o.normal, axis=1)
+    return np.hypot(h, rho - o.radius_mm)
+
+
+@dataclass(frozen=True, eq=False)
+class DEPhantom:
+    """A synthetic DE-MRI volume around the LA phantom's wall, with its known answers.
+
+    The endocardial surface is the LA phantom's implicit surface. Blood pool inside it, a wall of
+    ``wall_mm`` outside it (enhanced where :meth:`enhanced_at` says so, transmurally), surrounding
+    tissue beyond; each voxel is the mean of ``supersample`` sub-samples along its thickest axis
+    (partial volume), plus Rician noise of ``noise_sd``.
+
+    Attributes
+    ----------
+    image : LabelVolume
+        The DE-MRI (float32 intensities in ``labels``), spacing mm, origin mm, direction.
+    mask : LabelVolume
+        Blood-pool segmentation on the same grid (uint8 1 inside the surface).
+    ostia : mapping of str to Ostium
+    wall_mm, noise_sd : float
+    intensities : mapping of str to float
+        :data:`DE_INTENSITIES`.
+    ring_mm : (float, float), mm
+    gaps : tuple of (pair, angle_deg, width_deg)
+    patches : tuple of (name, centre (3,) mm on the surface, radius_mm)
+    """
+
+    image: object
+    mask: object
+    ostia: Mapping[str, Ostium]
+    wall_mm: float
+    noise_sd: float
+    intensities: Mapping[str, float]
+    ring_mm: tuple[float, float]
+    gaps: tuple
+    patches: tuple
+
+    def pair_frame(self, pair: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Centre (mm), axis, and the reference directions e1 (superior), e2 of a PV pair: the
+        angle of a point about the pair is atan2((p − c)·e2, (p − c)·e1)."""
+        a, b = (self.ostia[n] for n in DE_PAIRS[pair])
+        c = 0.5 * (a.center + b.center)
+        ax = _unit(a.normal + b.normal)
+        e1 = _unit(np.array([0.0, 0.0, 1.0]) - ax[2] * ax)
+        e2 = np.cross(ax, e1)
+        return c, ax, e1, e2
+
+    def angle_deg(self, pair: str, P) -> np.ndarray:
+        c, _, e1, e2 = self.pair_frame(pair)
+        D = np.asarray(P, dtype=np.float64) - c
+        return np.degrees(np.arctan2(D @ e2, D @ e1))
+
+    def ring_at(self, pair: str, P) -> np.ndarray:
+        """Whether surface points ``(k, 3)`` lie in the (gap-free) ring band of ``pair``."""
+        P = np.asarray(P, dtype=np.float64)
+        d = np.minimum(*(_circle_distance(P, self.ostia[n]) for n in DE_PAIRS[pair]))
+        return (d >= self.ring_mm[0]) & (d <= self.ring_mm[1])
+
+    def in_gap(self, pair: str, P, *, which=None) -> np.ndarray:
+        """Whether points lie in the angular sector of one of the pair's gaps (``which``: index
+        into :attr:`gaps`, default any of the pair's)."""
+        th = self.angle_deg(pair, P)
+        out = np.zeros(th.shape, dtype=bool)
+        for g, (pr, ang, width) in enumerate(self.gaps):
+            if pr == pair and (which is None or which == g):
+                out |= np.abs(_wrap180(th - ang)) <= 0.5 * width
+        return out
+
+    def enhanced_at(self, P) -> np.ndarray:
+        """The truth: whether surface points ``(k, 3)`` mm are enhanced (scar)."""
+        P = np.asarray(P, dtype=np.float64)
+        out = np.zeros(P.shape[0], dtype=bool)
+        for pair in DE_PAIRS:
+            out |= self.ring_at(pair, P) & ~self.in_gap(pair, P)
+        for _, c, r in self.patches:
+            out |= np.linalg.norm(P - c, axis=1) <= r
+        return out
+
+
+def de_mri_la(
+    ph: LAPhantom | None = None,
+    *,
+    spacing_mm=(0.6, 0.6, 2.0),
+    direction=None,
+    wall_mm: float = 2.5,
+    noise_sd: float = 10.0,
+    fov_mm=None,
+    pad_mm: float = 8.0,
+    supersample: int = 3,
+    seed: int = 0,
+) -> DEPhantom:
+    """A DE-MRI volume built around the LA phantom's wall, with PV-pair ablation rings that have
+    known gaps (:data:`DE_GAPS`) and isolated enhanced patches (:data:`DE_PATCHES`).
+
+    Parameters
+    ----------
+    ph : LAPhantom, optional
+        Its ostia define the rings (default: :func:`la`'s; the surface is the same implicit one
+        at every resolution).
+    spacing_mm : (3,) float, mm
+        Voxel size along the image's i, j, k axes (default 0.6 × 0.6 × 2 mm, a typical 3D LGE).
+    direction : (3, 3) float, optional
+        Columns are the image axes in patient (LPS) space; default a rotation by 25° about
+        (1, 2, 3) (non-identity on purpose).
+    wall_mm : float, mm
+        Wall thickness outside the endocardial surface.
+    noise_sd : float
+        σ of the Rician noise (Gaussian on the real and imaginary parts of the magnitude).
+    fov_mm : ((3,), (3,)), mm, optional
+        A patient-space box the image must cover (default: the phantom's bounding box + pad_mm);
+        a smaller or shifted box gives a different field of view.
+    supersample : int
+        Sub-samples per voxel along its thickest axis (partial volume).
+    seed : int
+        Noise seed.
+
+    Examples
+    --------
+    >>> de = de_mri_la(spacing_mm=(1.5, 1.5, 1.5), noise_sd=0.0)
+    >>> de.image.labels.dtype.name, de.image.spacing.tolist()
+    ('float32', [1.5, 1.5, 1.5])
+    """
+    from cardiac_unfold.prepare.volume import LabelVolume
+
+    ph = la(edge_mm=3.0) if ph is None else ph
+    sp_ = np.asarray(spacing_mm, dtype=np.float64).reshape(3)
+    if not (np.isfinite(sp_).all() and (sp_ > 0).all()):
+        raise OptionError(f"spacing_mm={spacing_mm!r}; expected three positive numbers of mm")
+    R = _rotation((1.0, 2.0, 3.0), 25.0) if direction is None else np.asarray(direction, float)
+    if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
+        raise OptionError("direction must be an orthonormal 3 × 3 matrix (columns: image axes)")
+    wall = _positive("wall_mm", wall_mm)
+    if not (np.isfinite(noise_sd) and noise_sd >= 0):
+        raise OptionError(f"noise_sd={noise_sd!r}; expected a number >= 0")
+    ss = int(supersample)
+    if ss < 1:
+        raise OptionError(f"supersample={supersample!r}; expected an integer >= 1")
+    rng = _rng(seed)
+    tubes = _la_tubes()
+    if fov_mm is None:
+        lo, hi = ph.mesh.V.min(axis=0) - pad_mm, ph.mesh.V.max(axis=0) + pad_mm
+    else:
+        lo, hi = (np.asarray(x, dtype=np.float64).reshape(3) for x in fov_mm)
+    box = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(3, -1).T
+    local = box @ R  # coordinates along the image axes
+    l0, l1 = local.min(axis=0), local.max(axis=0)
+    dims = np.ceil((l1 - l0) / sp_).astype(int) + 1
+    origin = R @ l0
+    thick = int(np.argmax(sp_))
+    offs = (np.arange(ss) + 0.5) / ss - 0.5  # sub-sample offsets in voxels along the thick axis
+    # the patches' centres: the surface point in each direction from the centre
+    patches = []
+    for name, d, r in DE_PATCHES:
+        p = _project_to_field(np.asarray([_unit(d) * 30.0]), tubes, n_iter=12)[0]
+        patches.append((name, p, float(r)))
+    truth = DEPhantom(
+        image=None, mask=None, ostia=ph.ostia, wall_mm=wall, noise_sd=float(noise_sd),
+        intensities=MappingProxyType(dict(DE_INTENSITIES)), ring_mm=DE_RING_MM, gaps=DE_GAPS,
+        patches=tuple(patches),
+    )
+    I_ = DE_INTENSITIES
+    ijk = np.stack(np.meshgrid(*(np.arange(n) for n in dims), indexing="ij"), axis=-1).reshape(-1, 3)
+    X = origin + (ijk * sp_) @ R.T
+    acc = np.zeros(X.shape[0])
+    inside = np.zeros(X.shape[0])
+    for o in offs:
+        Xs = X + o * sp_[thick] * R[:, thick]
+        f = _la_field(Xs, tubes)
+        val = np.where(f < 0.0, I_["blood"], I_["background"])
+        w = np.flatnonzero((f >= 0.0) & (f < wall))
+        if w.size:
+            foot = _project_to_field(Xs[w], tubes)  # the wall voxel's endocardial point
+            val[w] = np.where(truth.enhanced_at(foot), I_["scar"], I_["wall"])
+        acc += val
+        inside += f < 0.0
+    img = acc / ss
+    if noise_sd > 0:
+        img = np.hypot(img + rng.normal(0.0, noise_sd, img.size), rng.normal(0.0, noise_sd, img.size))
+    image = LabelVolume(
+        labels=img.reshape(dims).astype(np.float32), spacing=sp_, origin=origin, direction=R
+    )
+    mask = LabelVolume(
+        labels=(inside.reshape(dims) >= 0.5 * ss).astype(np.uint8), spacing=sp_, origin=origin,
+        direction=R,
+    )
+    return DEPhantom(
+        image=image, mask=mask, ostia=truth.ostia, wall_mm=wall, noise_sd=float(noise_sd),
+        intensities=truth.intensities, ring_mm=DE_RING_MM, gaps=DE_GAPS, patches=truth.patches,
+    )

@@ -14,7 +14,8 @@ from cardiac_unfold import __version__
 from cardiac_unfold.errors import CardiacUnfoldError
 
 #: command modules, in the order they appear in ``--help``
-COMMANDS = ("info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes")
+COMMANDS = ("info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
+            "project_image", "gaps")
 
 EPILOG = """\
 examples:
@@ -24,6 +25,8 @@ examples:
   cardiac-unfold locate la_unfold.vtp --xyz tips.csv -o tips_uv.csv
   cardiac-unfold metrics la_unfold.vtp -o la_metrics/      # distortion, regions, rings: JSON/PNG/HTML
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_bullseye.vtp --png bullseye.png
+  cardiac-unfold project-image la.vtp lge.nii.gz -o la_de.vtp --json la_de.json   # DE-MRI scar
+  cardiac-unfold gaps la_unfold.vtp --json gaps.json --png gaps.png   # gaps in the PV rings
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
 """

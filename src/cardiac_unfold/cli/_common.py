@@ -30,6 +30,18 @@ def parse_xyz(text: str, *, what: str = "point") -> np.ndarray:
     return vals
 
 
+def parse_pair(text: str, *, what: str) -> tuple[float, float]:
+    """Parse ``A,B`` (two finite numbers, mm) or raise OptionError."""
+    parts = text.replace(" ", "").split(",")
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) != 2 or not all(np.isfinite(vals)):
+        raise OptionError(f"{what} '{text}' is not A,B (two numbers in mm, comma separated)")
+    return vals
+
+
 def formatter(prog):
     return argparse.RawDescriptionHelpFormatter(prog, max_help_position=32)
 

@@ -260,8 +260,17 @@ def run(args) -> int:
         write_json(js, d)
     if png is not None:
         from cardiac_unfold.render.maps import plot_map
+        from cardiac_unfold.render.scar import array_style
 
         values = result_mesh.point_data[args.color] if args.color else None
+        # DE arrays (de_sd, de_iir, scar) get the scar scale: yellow at the threshold → red
+        style = array_style(args.color) if args.color else None
+        scale = (
+            {"cmap": style.cmap, "vmin": style.vmin, "vmax": style.vmax,
+             "colorbar_ticks": style.ticks}
+            if style is not None
+            else {}
+        )
         with stage(f"drawing {png.name}"):
             plot_map(
                 res.uv,
@@ -273,7 +282,8 @@ def run(args) -> int:
                 title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
                 f" {args.view} view{', standard layout' if layout else ''}"
                 f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
-                colorbar_label=args.color or "",
+                colorbar_label=style.label if style is not None else (args.color or ""),
+                **scale,
             )
     holes = (
         ", ".join(

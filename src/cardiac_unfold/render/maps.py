@@ -155,6 +155,9 @@ def plot_map(
     points_uv: np.ndarray | None = None,
     points_label: str = "",
     dpi: int = 150,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    colorbar_ticks=None,
 ) -> Path:
     """Draw a 2D map and write it as a PNG atomically.
 
@@ -177,13 +180,15 @@ def plot_map(
     points_uv : (k, 2) float, mm, optional
         Points to mark (catheter tips, landmarks), drawn as numbered crosses; ``points_label``
         names them in the legend.
+    vmin, vmax, colorbar_ticks : optional
+        Colour limits and colour-bar ticks of a continuous ``values`` (e.g. the DE scale of
+        :func:`cardiac_unfold.render.scar.array_style`).
     """
     plt = require("matplotlib.pyplot", "render", "drawing a map")
 
     uv = np.asarray(uv, dtype=np.float64)
     F = np.asarray(F)
     fig, ax = plt.subplots(figsize=(7.2, 6.4), constrained_layout=True)
-    vmin = vmax = None
     if values is not None and categorical:
         values = np.asarray(values, dtype=np.float64)
         labels, inv = np.unique(values[np.isfinite(values)], return_inverse=True)
@@ -199,7 +204,7 @@ def plot_map(
             cb = fig.colorbar(pc, ax=ax, ticks=np.arange(len(labels)), shrink=0.8)
             cb.ax.set_yticklabels([LASC_NAMES.get(int(x), str(int(x))) for x in labels])
         else:
-            cb = fig.colorbar(pc, ax=ax, shrink=0.8)
+            cb = fig.colorbar(pc, ax=ax, shrink=0.8, ticks=colorbar_ticks)
         if colorbar_label:
             cb.set_label(colorbar_label)
         if edges:

@@ -63,6 +63,12 @@ def render_surface(
     if title:
         pl.add_text(title, font_size=11, color="black")
 
+    return save_screenshot(pl, path)
+
+
+def save_screenshot(pl, path) -> Path:
+    """Write an off-screen pyvista plotter's picture as a PNG atomically, then close it."""
+
     def writer(tmp: Path) -> None:
         pl.screenshot(str(tmp))
 
