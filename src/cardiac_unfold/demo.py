@@ -197,7 +197,59 @@ def stage_metrics(out: Path, summary: dict) -> None:
     }
 
 
-STAGES = [stage_phantoms, stage_lv, stage_la, stage_metrics]
+def stage_de_mri(out: Path, summary: dict) -> None:
+    """Synthetic DE-MRI on the LA phantom (0.6 × 0.6 × 2 mm voxels, oblique axes, Rician noise,
+    PV-pair ablation rings with three placed gaps and two patches), through the CLI:
+    project-image (MIP, blood-pool SD, scar) → la --color de_sd --png → gaps (JSON, map, 3D);
+    Dice of the projected scar against the truth and the gaps found against those placed."""
+    import json
+
+    import numpy as np
+
+    from cardiac_unfold.cli import main as cli
+    from cardiac_unfold.mapping.deimage import write_image
+
+    d = out / "de_mri"
+    d.mkdir(parents=True, exist_ok=True)
+    ph = phantoms.la(edge_mm=1.5)
+    de = phantoms.de_mri_la(ph)
+    write_mesh(ph.mesh, d / "la.vtp")
+    write_image(de.image, d / "de_mri.nii.gz")
+    write_image(de.mask, d / "blood_pool_mask.nrrd")
+    steps = [
+        ["project-image", str(d / "la.vtp"), str(d / "de_mri.nii.gz"), "-o", str(d / "la_de.vtp"),
+         "--json", str(d / "la_de.json"), "--mask", str(d / "blood_pool_mask.nrrd"),
+         "--views", str(d / "la_de_3d.png")],
+        ["la", str(d / "la_de.vtp"), "--layout", "standard", "-o", str(d / "la_de_unfold.vtp"),
+         "--color", "de_sd", "--png", str(d / "la_de_unfold.png")],
+        ["gaps", str(d / "la_de_unfold.vtp"), "--json", str(d / "gaps.json"), "--png",
+         str(d / "gaps.png"), "--views", str(d / "gaps_3d.png")],
+    ]
+    for argv in steps:
+        if cli(argv) != 0:
+            raise RuntimeError(f"cardiac-unfold {argv[0]} failed")
+    from cardiac_unfold.mesh import read_mesh
+
+    m = read_mesh(d / "la_de.vtp")
+    s = np.asarray(m.point_data["de_scar"], bool)
+    t = de.enhanced_at(m.V)
+    gaps = json.loads((d / "gaps.json").read_text())
+    summary["de_mri"] = {
+        "files": [f"de_mri/{n}" for n in ("de_mri.nii.gz", "blood_pool_mask.nrrd", "la_de.vtp",
+                                          "la_de.json", "la_de_3d.png", "la_de_unfold.png",
+                                          "gaps.json", "gaps.png", "gaps_3d.png")],
+        "dice_vs_truth": float(2 * (s & t).sum() / (s.sum() + t.sum())),
+        "projection": json.loads((d / "la_de.json").read_text()),
+        "gaps_placed": [{"pair": p, "angle_deg": a, "width_deg": w} for p, a, w in de.gaps],
+        "gaps_found": [
+            {"pair": r["name"], "length_mm": g["length_mm"], "region": g["region"],
+             "angle_deg": float(de.angle_deg(r["name"], np.asarray([g["centre_mm"]]))[0])}
+            for r in gaps["rings"] for g in r["gaps"]
+        ],
+    }
+
+
+STAGES = [stage_phantoms, stage_lv, stage_la, stage_de_mri, stage_metrics]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -165,10 +165,11 @@ def run(args) -> int:
         try:
             fr = atrial_frame(mesh.V, mesh.F, openings)
             axes = {"posterior": fr.posterior, "left": fr.left, "superior": fr.superior}
-            how = "veins' frame"
+            mirror = fr.handedness == "left"
+            how = "veins' frame" + (", mirrored frame drawn right-handed" if mirror else "")
         except LandmarkError:  # fewer than four named veins: the patient's LPS axes
             axes = {"posterior": (0, 1, 0), "left": (1, 0, 0), "superior": (0, 0, 1)}
-            how = "LPS axes"
+            mirror, how = False, "LPS axes"
         with stage(f"drawing {views.name}"):
             render_scar_views(
                 mesh,
@@ -177,6 +178,8 @@ def run(args) -> int:
                 style=style,
                 axes=axes,
                 rings=rings,
+                labels={h.name: h.centroid_mm for h in openings.holes if h.name},
+                mirror=mirror,
                 title=f"{Path(args.unfold).name} ({how})",
             )
     for r in rings:

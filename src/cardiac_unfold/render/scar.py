@@ -53,14 +53,15 @@ def _scar_cmap(frac: float):
 def array_style(name: str, values=None, *, threshold: float | None = None) -> ArrayStyle | None:
     """The colour scale for a DE array by its name, or None for other arrays.
 
-    ``*_sd``: 0 to threshold + 4 SD (default threshold 3.3), yellow from the threshold up;
+    ``*_sd``: 0 to threshold + 4 SD rounded up to an even number (default threshold 3.3: 0 to
+    8 SD), yellow from the threshold up;
     ``*_iir``: 0.5 to threshold + 0.8 (default 1.32); ``scar``/``*_scar``: 0/1.
     """
     from matplotlib.colors import ListedColormap
 
     if name.endswith("_sd"):
         t = 3.3 if threshold is None else float(threshold)
-        vmax = t + 4.0
+        vmax = 2.0 * np.ceil((t + 4.0) / 2.0)  # an even number of SD: round colour-bar labels
         ticks = tuple(sorted({0.0, round(t, 2), *np.arange(2.0, vmax + 1e-9, 2.0).tolist()}))
         return ArrayStyle(
             _scar_cmap(t / vmax),
@@ -109,10 +110,14 @@ def _draw_rings(ax, rings, *, label_size: float = 9) -> None:
             sv = _gap_indices(r, g, np.flatnonzero(r.piece == g.piece))
             U = r.uv[sv]
             ax.plot(U[:, 0], U[:, 1], color=GAP_COLOUR, lw=3.2, solid_capstyle="round")
+            d = g.centre_uv - r.uv[r.piece == g.piece].mean(axis=0)  # away from the veins
+            d = 11.0 * d / max(float(np.linalg.norm(d)), 1e-12)
             ax.annotate(
                 f"G{k}",
                 g.centre_uv,
-                xytext=(6, 6),
+                xytext=(d[0], d[1]),
+                ha="center",
+                va="center",
                 textcoords="offset points",
                 color=GAP_COLOUR,
                 fontsize=label_size,
@@ -155,19 +160,31 @@ def plot_scar_map(
     loop_names=(),
     rings=(),
     title: str = "",
+    zoom: bool | None = None,
     dpi: int = 150,
 ) -> Path:
     """The unfold coloured by a DE array (:func:`array_style`), holes named, rings and gaps drawn,
-    a legend listing each ring's scar fraction and gaps; written as a PNG atomically."""
+    a legend listing each ring's scar fraction and gaps; written as a PNG atomically.
+
+    ``zoom`` (default: when the rings span less than half the map) adds a second panel enlarged
+    on the rings: the veins of a real LA are drawn small on the unfold (README, "Veins are small on the map"), so
+    their rings and gaps need it to be read.
+    """
     plt = require("matplotlib.pyplot", "render", "drawing a scar map")
     from cardiac_unfold.render import save_figure
     from cardiac_unfold.render.maps import draw_map
 
-    fig, ax = plt.subplots(figsize=(8.6, 7.0), constrained_layout=True)
-    pc = draw_map(
-        ax,
-        uv,
-        F,
+    uv = np.asarray(uv, dtype=np.float64)
+    ring_uv = [r.uv for r in rings if r.uv is not None]
+    if ring_uv:
+        P = np.vstack(ring_uv)
+        small = float(np.ptp(P, axis=0).max()) < 0.5 * float(np.ptp(uv, axis=0).max())
+    zoom = bool(ring_uv) and (small if zoom is None else bool(zoom))
+    if zoom:
+        fig, (ax, az) = plt.subplots(1, 2, figsize=(15.5, 7.2), constrained_layout=True)
+    else:
+        fig, ax = plt.subplots(figsize=(8.6, 7.0), constrained_layout=True)
+    kw = dict(
         values=np.asarray(values, dtype=np.float64),
         cmap=style.cmap,
         vmin=style.vmin,
@@ -177,7 +194,8 @@ def plot_scar_map(
         loop_width=1.4,
         label_size=10,
     )
-    cb = fig.colorbar(pc, ax=ax, shrink=0.75, ticks=style.ticks)
+    pc = draw_map(ax, uv, F, **kw)
+    cb = fig.colorbar(pc, ax=ax if not zoom else [ax, az], shrink=0.75, ticks=style.ticks)
     cb.set_label(style.label)
     if rings:
         _draw_rings(ax, rings)
@@ -198,6 +216,25 @@ def plot_scar_map(
             fontsize=8,
             family="monospace",
             bbox={"boxstyle": "round,pad=0.3", "fc": "white", "ec": "0.6", "alpha": 0.9},
+        )
+    if zoom:
+        lo, hi = P.min(axis=0), P.max(axis=0)
+        half = 0.5 * float(max(hi - lo)) * 1.2
+        mid = 0.5 * (lo + hi)
+        draw_map(az, uv, F, **{**kw, "loop_names": ()})
+        _draw_rings(az, rings, label_size=12)
+        # enlarged, every hole is big enough to carry its name at its centre
+        for lp, nm in zip(loops, loop_names):
+            c = uv[lp].mean(axis=0)
+            if nm and (np.abs(c - mid) < half).all():
+                az.text(c[0], c[1], nm, ha="center", va="center", fontsize=12, weight="bold",
+                        clip_on=True, bbox={"boxstyle": "round,pad=0.15", "fc": "white",
+                                            "ec": "0.5", "lw": 0.5, "alpha": 0.85})
+        az.set_xlim(mid[0] - half, mid[0] + half)
+        az.set_ylim(mid[1] - half, mid[1] + half)
+        az.set_title("enlarged on the PV rings (dashed: ring; blue: gaps)")
+        ax.add_patch(
+            plt.Rectangle(mid - half, 2 * half, 2 * half, fill=False, ec="0.3", lw=0.8, ls="--")
         )
     if title:
         ax.set_title(title)
@@ -220,6 +257,8 @@ def render_scar_views(
     style: ArrayStyle,
     axes: dict,
     rings=(),
+    labels: dict | None = None,
+    mirror: bool = False,
     title: str = "",
     window_size=(1500, 560),
 ) -> Path:
@@ -227,33 +266,57 @@ def render_scar_views(
 
     ``axes``: unit vectors ``posterior``, ``left``, ``superior`` of the patient in the mesh's
     coordinates (e.g. LPS: (0, 1, 0), (1, 0, 0), (0, 0, 1); or an :class:`AtrialFrame`'s). The
-    camera of the posterior view sits behind the patient, looking forward.
+    camera of the posterior view sits behind the patient, looking forward. ``labels``: names
+    written just outside the surface at 3D points (e.g. the veins' ostium centroids); gaps are
+    numbered G1… as in :func:`plot_scar_map`; both are hidden where the surface is in front of
+    them. ``mirror``: the mesh is in a mirrored (left-handed) frame (``AtrialFrame.handedness``
+    "left"): it is reflected across the plane normal to ``left`` before drawing, so that the views
+    show the anatomy as in a right-handed patient frame.
     """
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     pv = require("pyvista", "render", "3D views")
+    from cardiac_unfold.mesh import geometry
     from cardiac_unfold.mesh.io import to_pyvista
     from cardiac_unfold.render.views import save_screenshot
 
-    def axis(key: str) -> np.ndarray:
-        v = (
-            -np.asarray(axes[key[1:]], float)
-            if key.startswith("-")
-            else np.asarray(axes[key], float)
-        )
-        return v / np.linalg.norm(v)
+    ax = {k: np.asarray(v, float) / np.linalg.norm(v) for k, v in axes.items()}
+    c = mesh.V.mean(axis=0)
 
-    poly = to_pyvista(mesh)
+    def place(X):
+        X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+        if not mirror:
+            return X
+        return X - 2.0 * ((X - c) @ ax["left"])[:, None] * ax["left"]
+
+    if mirror:
+        ax["left"] = -ax["left"]  # the reflected mesh has the named left veins on this side
+
+    def axis(key: str) -> np.ndarray:
+        return -ax[key[1:]] if key.startswith("-") else ax[key]
+
+    shown = mesh.replace(V=place(mesh.V))
+    poly = to_pyvista(shown)
     vals = np.asarray(mesh.point_data[scalars], dtype=np.float64)
     poly.point_data["_shown"] = np.where(np.isfinite(vals), vals, style.vmin)
     pl = pv.Plotter(off_screen=True, shape=(1, 3), window_size=list(window_size), border=False)
-    c = mesh.V.mean(axis=0)
     r = float(np.linalg.norm(np.ptp(mesh.V, axis=0)))
+    # back faces culled: the inside of the far wall does not show through the openings (the MV,
+    # the veins), which stay openings; a mesh whose faces point inward has its front culled
+    cull = "back" if geometry.signed_volume(shown.V, shown.F) >= 0 else "front"
+    binary = style.ticks == (0.0, 1.0)
+
+    def outward(X, mm):  # just outside the surface, away from the chamber's centre
+        X = place(X)
+        d = X - c
+        return X + mm * d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+
+    gaps = [g for ring in rings for g in ring.gaps]
     for k, (name, look_from, up) in enumerate(VIEWS):
         pl.subplot(0, k)
         pl.set_background("white")
-        binary = style.ticks == (0.0, 1.0)
         pl.add_mesh(
             poly,
+            culling=cull,
             scalars="_shown",
             cmap=style.cmap,
             clim=(0.0, 1.0) if binary else (style.vmin, style.vmax),
@@ -274,21 +337,33 @@ def render_scar_views(
         )
         for ring in rings:
             for p in np.unique(ring.piece):
-                on = np.flatnonzero(ring.piece == p)
-                X = ring.xyz[on]
+                X = place(ring.xyz[ring.piece == p])
                 if ring.closed[p]:
                     X = np.vstack([X, X[:1]])
                 pl.add_mesh(pv.lines_from_points(X), color="black", line_width=1.5)
             for g in ring.gaps:
-                on = np.flatnonzero(ring.piece == g.piece)
-                X = ring.xyz[_gap_indices(ring, g, on)]
+                X = place(ring.xyz[_gap_indices(ring, g, np.flatnonzero(ring.piece == g.piece))])
                 if X.shape[0] >= 2:
                     pl.add_mesh(pv.lines_from_points(X), color=GAP_COLOUR, line_width=7)
+        for pts, names, colour in (
+            (list((labels or {}).values()), list(labels or {}), "black"),
+            ([g.centre_xyz for g in gaps], [f"G{i + 1}" for i in range(len(gaps))], GAP_COLOUR),
+        ):
+            if names:
+                pl.add_point_labels(
+                    outward(pts, 6.0 if colour == "black" else 2.5),
+                    names,
+                    font_size=14,
+                    text_color=colour,
+                    shape_color="white",
+                    shape_opacity=0.7,
+                    point_size=1,
+                    show_points=False,
+                )
         d = axis(look_from)
         pl.camera_position = [tuple(c + 2.0 * r * d), tuple(c), tuple(axis(up))]
         pl.add_text(name, font_size=12, color="black", position="upper_edge")
     if title:
         pl.subplot(0, 0)
         pl.add_text(title, font_size=9, color="black", position="lower_left")
-
     return save_screenshot(pl, path)
