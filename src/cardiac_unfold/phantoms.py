@@ -20,6 +20,10 @@ How the meshes are made
 * :func:`la` is an implicit surface (smooth union of an ellipsoid and capsules) contoured with VTK
   flying edges, smoothed with a windowed-sinc filter (which fixes the marching-cubes slivers) and
   projected back onto the implicit surface with Newton steps.
+* :func:`de_mri_la` is a synthetic DE-MRI (LGE) volume around that implicit surface: blood pool
+  inside, a wall outside with known enhanced rings (and gaps) around the PV pairs and two
+  patches, partial volume along the thick voxel axis and Rician noise, on an oblique anisotropic
+  grid; :class:`DEPhantom` answers which surface points are enhanced.
 
 Examples
 --------

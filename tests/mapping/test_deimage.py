@@ -265,3 +265,11 @@ def test_mesh_facing_inward_is_sampled_outward(la_phantom, de):
     b = project_image(inv, de.image, mask=de.mask)
     assert b.normals_flipped and not a.normals_flipped
     assert np.allclose(a.intensity, b.intensity, atol=1e-4)
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    from cardiac_unfold.mapping import deimage
+
+    assert doctest.testmod(deimage, optionflags=doctest.ELLIPSIS).failed == 0

@@ -150,7 +150,9 @@ def add_parser(sub):
         "--color",
         metavar="ARRAY",
         default=None,
-        help="--png: colour the map by this point array (e.g. scar, voltage); default: none",
+        help="--png: colour the map by this point array (e.g. scar, voltage); de_sd, de_iir and"
+        " de_scar (project-image) get the DE scale, yellow at the scar threshold to red;"
+        " default: none",
     )
     g = p.add_argument_group(
         "closed LA or label volume",

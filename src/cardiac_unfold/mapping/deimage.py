@@ -45,9 +45,6 @@ References
 ----------
 Karim R, et al. Surface flattening of the human left atrium and proof-of-concept clinical
 applications. Comput Med Imaging Graph 2014;38(4):251-266 (§4.1, Fig. 14).
-Knowles BR, et al. 3-D visualization of acute RF ablation lesions using MRI for the simultaneous
-determination of the patterns of necrosis and edema. IEEE TBME 2010;57(6):1467-75 (the MIP along
-the normal: the paper's ref. [29]).
 Benito EM, et al. Left atrial fibrosis quantification by late gadolinium-enhanced magnetic
 resonance: a new method to standardize the thresholds for reproducibility. Europace
 2017;19(8):1272-9 (IIR; 1.2 fibrosis, 1.32 dense scar).
@@ -545,7 +542,7 @@ def project_image(
     --------
     >>> from cardiac_unfold import phantoms
     >>> ph = phantoms.la(edge_mm=2.5)
-    >>> de = phantoms.de_mri_la(ph, spacing_mm=(1.0, 1.0, 1.0), noise_sd=0.0)
+    >>> de = phantoms.de_mri_la(ph, spacing_mm=(1.0, 1.0, 1.0), noise_sd=5.0)
     >>> res = project_image(ph.mesh, de.image)
     >>> res.pool.source, bool(res.scar.any())
     ('surface', True)
