@@ -109,3 +109,48 @@ def test_errors(case):
     bare = ph.mesh.replace(point_data={})
     with pytest.raises(LandmarkError, match="no pulmonary vein group is named"):
         ring_gaps(bare, np.ones(n), find_openings(bare))
+
+
+def test_small_iso_loops_are_not_ring():
+    # a plane with a 5 mm hole (the vein) and a distance field D = (r - 5) + a 6 mm bump of
+    # sigma 1 mm at r = 8.5: D has a local maximum (9.5 mm) above the mid distance (7 mm), so the
+    # iso-line has a small loop (~6 mm) round the bump besides the ring (a 12 mm circle, 0.01 mm
+    # from the bump's tail); only the ring is kept. D is given analytically (the heat method
+    # smooths a bump this narrow away), through the ``geodesics`` argument.
+    from cardiac_unfold.mesh.core import Mesh
+    from cardiac_unfold.mesh.topology import boundary_loops
+    from cardiac_unfold.metrics.gaps import _chain
+    from cardiac_unfold.metrics.regions import AtrialOpenings, Opening, isoline_segments
+
+    n_r, n_t = 90, 360
+    rr = np.linspace(5.0, 35.0, n_r)
+    tt = np.linspace(0, 2 * np.pi, n_t, endpoint=False)
+    R, T = np.meshgrid(rr, tt, indexing="ij")
+    V = np.c_[(R * np.cos(T)).ravel(), (R * np.sin(T)).ravel(), np.zeros(R.size)]
+    idx = np.arange(R.size).reshape(n_r, n_t)
+    a, b = idx[:-1], np.roll(idx, -1, axis=1)[:-1]
+    c, d = idx[1:], np.roll(idx, -1, axis=1)[1:]
+    F = np.r_[np.c_[a.ravel(), b.ravel(), d.ravel()], np.c_[a.ravel(), d.ravel(), c.ravel()]]
+    D = R.ravel() - 5.0 + 6.0 * np.exp(-((V[:, 0] - 8.5) ** 2 + V[:, 1] ** 2) / 2.0)
+
+    class Analytic:
+        def distances(self, sources):
+            return D[:, None]
+
+    loops = boundary_loops(F, V.shape[0])
+    inner = min(loops, key=lambda lp: np.linalg.norm(V[lp], axis=1).mean())
+    outer = max(loops, key=lambda lp: np.linalg.norm(V[lp], axis=1).mean())
+    op = AtrialOpenings(
+        rim=outer,
+        rim_centroid_mm=np.zeros(3),
+        holes=(Opening("LSPV", inner, np.zeros(3), 2 * np.pi * 5.0),),
+        naming="test",
+    )
+    seg, _ = isoline_segments(V, F, D, 7.0)
+    assert len(_chain(seg, None, 1e-7)) == 2  # the ring and the loop round the bump
+    (ring,) = ring_gaps(Mesh(V, F), np.zeros(V.shape[0]), op, groups="veins", band_mm=(2, 12),
+                        geodesics=Analytic())
+    assert ring.closed == (True,)
+    # the polygon through the edge crossings of a 12 mm circle (360 sides): within 0.1 %
+    assert ring.length_mm == pytest.approx(2 * np.pi * 12.0, rel=1e-3)
+    assert ring.gaps[0].length_mm == pytest.approx(ring.length_mm, rel=1e-9)

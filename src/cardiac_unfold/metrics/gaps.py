@@ -11,7 +11,8 @@ measured on the surface, then shown on the unfold:
 2. the *ring* is the iso-line D = (r0 + r1) / 2 of the *band* r0 ≤ D ≤ r1 (default 2–12 mm: the
    antral region where PVI lesions are placed), chained into polylines (one closed loop when the
    ring goes all around; open pieces where it runs into another hole or the mitral valve) and
-   resampled every ``step_mm`` of 3D arc length;
+   resampled every ``step_mm`` of 3D arc length; pieces shorter than the band's width (small loops
+   around a local extremum of D) are not ring;
 3. each band vertex goes to the nearest ring sample (within the band's half width plus one edge),
    i.e. to its position ``s`` (mm) along the ring; a ring position is *blocked* where a scar vertex
    of the band lies within 0.75 mean edge lengths of it along the ring — scar anywhere across the
@@ -319,12 +320,14 @@ def ring_gaps(
         seg, seg_uv = isoline_segments(V, F, D[:, c], mid, extra=uv)
         pieces = _chain(seg, seg_uv, 1e-7 * max(1.0, float(np.ptp(V))))
         Xs, Us, Ss, Ps, Ls, closed = [], [], [], [], [], []
-        for p, (Q, Qu, cl) in enumerate(pieces):
+        for Q, Qu, cl in pieces:
             X, U, t, L = _resample(Q, Qu, cl, step_mm)
+            if L < r1 - r0:  # a small loop around a local extremum of D, not the ring
+                continue
             Xs.append(X)
             Us.append(U)
             Ss.append(t)
-            Ps.append(np.full(t.size, p))
+            Ps.append(np.full(t.size, len(Ps)))
             Ls.append(L)
             closed.append(cl)
         if not Xs:
