@@ -138,6 +138,8 @@ def test_other_field_of_view_and_direction(la_phantom):
     assert 0.5 < res.covered_fraction < 0.95
     assert not res.scar[~ok].any()
     assert _dice(res.scar[ok], de2.enhanced_at(m.V[ok])) >= 0.9
+    with pytest.raises(InputFileError, match="covers only"):
+        project_image(m, de2.image, mask=de2.mask, min_covered=0.95)
 
 
 def test_rigid_motion_of_mesh_and_image_changes_nothing(la_phantom, de):
@@ -173,6 +175,24 @@ def test_to_mesh_never_overwrites(la_phantom, de):
     with pytest.raises(OptionError, match="never overwritten"):
         res.to_mesh(m)
     assert "x_sd" in res.to_mesh(m, prefix="x").point_data
+
+
+def test_integer_voxels_and_chunks_give_the_same_values(la_phantom, de, monkeypatch):
+    # an int16 image is interpolated in float exactly as its float copy; chunking the vertices
+    # (here 100 samples, 5 vertices, per chunk) changes nothing
+    from cardiac_unfold.mapping import deimage
+
+    img = de.image
+    q = LabelVolume(np.round(img.labels).astype(np.int16), img.spacing, img.origin, img.direction)
+    f = LabelVolume(np.round(img.labels).astype(np.float64), img.spacing, img.origin,
+                    img.direction)
+    N = geometry.vertex_normals(la_phantom.mesh.V, la_phantom.mesh.F)
+    a, _ = sample_along_normals(q, la_phantom.mesh.V, N)
+    b, _ = sample_along_normals(f, la_phantom.mesh.V, N)
+    assert np.allclose(a, b, rtol=0, atol=1e-9)
+    monkeypatch.setattr(deimage, "_CHUNK", 100)
+    c, _ = sample_along_normals(f, la_phantom.mesh.V, N)
+    assert np.array_equal(b, c, equal_nan=True)
 
 
 def test_write_read_roundtrip(tmp_path, de):

@@ -140,18 +140,17 @@ def sample_image(image: LabelVolume, points) -> np.ndarray:
     from scipy.ndimage import map_coordinates
 
     P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    data = (
-        np.asarray(image.labels, dtype=np.float64)
-        if image.labels.dtype != np.float64
-        else (image.labels)
-    )
+    data = image.labels
+    if not np.issubdtype(data.dtype, np.floating):
+        data = data.astype(np.float32 if data.itemsize <= 2 else np.float64)  # ints: exact
     out = np.full(P.shape[0], np.nan)
     for s in range(0, P.shape[0], _CHUNK):
         ijk = image.physical_to_index(P[s : s + _CHUNK])
         ok = _inside(image, ijk)
         if ok.any():
+            # interpolated in double precision whatever the voxel type
             out[s : s + _CHUNK][ok] = map_coordinates(
-                data, ijk[ok].T, order=1, mode="nearest", prefilter=False
+                data, ijk[ok].T, output=np.float64, order=1, mode="nearest", prefilter=False
             )
     return out
 
@@ -196,12 +195,14 @@ def sample_along_normals(
     t = np.linspace(a, b, k)
     V = np.asarray(V, dtype=np.float64)
     N = np.asarray(N, dtype=np.float64)
-    P = V[:, None, :] + t[None, :, None] * N[:, None, :]
-    S = sample_image(image, P.reshape(-1, 3)).reshape(V.shape[0], k)
-    full = np.isfinite(S).all(axis=1)
     out = np.full(V.shape[0], np.nan)
-    if full.any():
-        out[full] = S[full].max(axis=1) if projection == "max" else S[full].mean(axis=1)
+    step = max(1, _CHUNK // k)  # vertices per chunk: at most _CHUNK samples in memory
+    for s in range(0, V.shape[0], step):
+        P = V[s : s + step, None, :] + t[None, :, None] * N[s : s + step, None, :]
+        S = sample_image(image, P.reshape(-1, 3)).reshape(P.shape[0], k)
+        full = np.isfinite(S).all(axis=1)
+        red = S[full].max(axis=1) if projection == "max" else S[full].mean(axis=1)
+        out[s : s + step][full] = red
     return out, t
 
 
