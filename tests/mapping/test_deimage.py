@@ -293,3 +293,23 @@ def test_docstring_examples_run():
     from cardiac_unfold.mapping import deimage
 
     assert doctest.testmod(deimage, optionflags=doctest.ELLIPSIS).failed == 0
+
+
+def test_mask_on_another_grid(la_phantom, de):
+    # a blood-pool mask on its own grid (1.5 mm, other axes): the pool is the DE voxels inside it,
+    # with the statistics of the image's own mask (Rician mean ~100.5, sigma 10) within 1 %/5 %;
+    # trilinear values at the mask's voxel centres would give sigma ~5.5 (the noise averaged)
+    R = phantoms._rotation((0.0, 0.0, 1.0), 50.0)
+    sp = np.array([1.5, 1.5, 1.5])
+    lo = la_phantom.mesh.V.min(axis=0) - 5.0
+    hi = la_phantom.mesh.V.max(axis=0) + 5.0
+    box = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(3, -1).T @ R
+    l0 = box.min(axis=0)
+    dims = np.ceil((box.max(axis=0) - l0) / sp).astype(int) + 1
+    ijk = np.stack(np.meshgrid(*(np.arange(n) for n in dims), indexing="ij"), -1).reshape(-1, 3)
+    X = R @ l0 + (ijk * sp) @ R.T
+    inside = phantoms._la_field(X, phantoms._la_tubes()) < 0
+    mask = LabelVolume(inside.reshape(dims).astype(np.uint8), sp, R @ l0, R)
+    pool = blood_pool(de.image, mask=mask)
+    assert pool.mean == pytest.approx(100.5, rel=0.01)
+    assert pool.sd == pytest.approx(10.0, rel=0.05)

@@ -26,8 +26,9 @@ deviations above the blood-pool mean, and the image-intensity ratio ``de_iir = I
 
 * from a mask (segmentation of the LA blood pool, any non-zero label unless ``mask_labels`` says
   which), eroded by ``margin_mm`` (Euclidean distance transform in mm) so that partial-volume
-  voxels at the wall are left out; the mask may be on another grid than the DE image: the DE
-  image is sampled (trilinear) at the eroded mask's voxel centres;
+  voxels at the wall are left out; the mask may be on another grid than the DE image: the pool
+  is the DE voxels whose centres fall in an eroded mask voxel (nearest), with their own values
+  (interpolating between voxels would average the noise and shrink σ, by half on an offset grid);
 * without a mask, from the inside of the surface: DE voxel centres (on a stride keeping at most
   :data:`MAX_POOL_SAMPLES`) at least ``margin_mm`` inside the surface, a point being inside when
   the direction from its closest surface point to it is against that triangle's outward normal
@@ -280,17 +281,42 @@ def _pool_from_mask(image: LabelVolume, mask: LabelVolume, labels, margin_mm: fl
             )
     else:
         core = fg
+    # the DE voxels whose centres fall in a core voxel of the mask (nearest mask voxel): their own
+    # values, never interpolated ones (interpolation between voxels averages the noise away and
+    # would shrink the SD, on another grid by up to half)
     ijk = np.argwhere(core)
-    if ijk.shape[0] > MAX_POOL_SAMPLES:
-        ijk = ijk[:: int(np.ceil(ijk.shape[0] / MAX_POOL_SAMPLES))]
-    vals = sample_image(image, mask.index_to_physical(ijk))
-    vals = vals[np.isfinite(vals)]
+    corners_m = np.array(np.meshgrid(*zip(ijk.min(axis=0) - 0.5, ijk.max(axis=0) + 0.5),
+                                     indexing="ij")).reshape(3, -1).T
+    G = _grid_in_box(image, mask.index_to_physical(corners_m), 4 * MAX_POOL_SAMPLES)
+    vals = np.empty(0)
+    if G is not None:
+        m_ijk = np.rint(mask.physical_to_index(image.index_to_physical(G))).astype(np.int64)
+        ok = ((m_ijk >= 0) & (m_ijk < np.asarray(core.shape))).all(axis=1)
+        hit = np.zeros(G.shape[0], dtype=bool)
+        hit[ok] = core[tuple(m_ijk[ok].T)]
+        vals = np.asarray(image.labels[tuple(G[hit].T)], dtype=np.float64)
     if vals.size == 0:
         raise InputFileError(
-            "the blood-pool mask does not overlap the DE image (no eroded mask voxel lies in it):"
-            " the mask must be in the same patient space as the image"
+            "the blood-pool mask does not overlap the DE image (no DE voxel lies in the eroded"
+            " mask): the mask must be in the same patient space as the image"
         )
     return vals
+
+
+def _grid_in_box(image: LabelVolume, corners_xyz: np.ndarray, max_count: int):
+    """Voxel indices ``(k, 3)`` of ``image`` covering the physical points' bounding box, on a
+    regular stride keeping at most about ``max_count``; None when the box misses the image."""
+    ijk = image.physical_to_index(corners_xyz)
+    shape = np.asarray(image.labels.shape)
+    lo, hi = np.floor(ijk.min(axis=0)), np.ceil(ijk.max(axis=0))
+    if (hi < 0).any() or (lo > shape - 1).any():
+        return None
+    i0 = np.clip(lo, 0, shape - 1).astype(int)
+    i1 = np.clip(hi, 0, shape - 1).astype(int)
+    total = int(np.prod(i1 - i0 + 1))
+    stride = max(1, int(np.ceil((total / max_count) ** (1.0 / 3.0))))
+    axes = [np.arange(i0[d], i1[d] + 1, stride) for d in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
 def _pool_from_surface(image: LabelVolume, V, F, sign: float, margin_mm: float) -> np.ndarray:
@@ -298,17 +324,11 @@ def _pool_from_surface(image: LabelVolume, V, F, sign: float, margin_mm: float) 
 
     lo = V.min(axis=0)
     hi = V.max(axis=0)
-    # the image's voxel indices covering the mesh's bounding box
+    # the image's voxels covering the mesh's bounding box
     corners_xyz = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(3, -1).T
-    ijk = image.physical_to_index(corners_xyz)
-    shape = np.asarray(image.labels.shape)
-    i0 = np.clip(np.floor(ijk.min(axis=0)).astype(int), 0, shape - 1)
-    i1 = np.clip(np.ceil(ijk.max(axis=0)).astype(int), 0, shape - 1)
-    ext = i1 - i0 + 1
-    total = int(np.prod(ext))
-    stride = max(1, int(np.ceil((total / MAX_POOL_SAMPLES) ** (1.0 / 3.0))))
-    axes = [np.arange(i0[d], i1[d] + 1, stride) for d in range(3)]
-    G = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    G = _grid_in_box(image, corners_xyz, MAX_POOL_SAMPLES)
+    if G is None:
+        return np.empty(0)
     X = image.index_to_physical(G)
     box = ((X >= lo) & (X <= hi)).all(axis=1)
     G, X = G[box], X[box]
