@@ -154,3 +154,30 @@ def test_small_iso_loops_are_not_ring():
     # the polygon through the edge crossings of a 12 mm circle (360 sides): within 0.1 %
     assert ring.length_mm == pytest.approx(2 * np.pi * 12.0, rel=1e-3)
     assert ring.gaps[0].length_mm == pytest.approx(ring.length_mm, rel=1e-9)
+
+
+def test_outside_the_field_of_view_is_unmeasured_not_gap():
+    # the image misses the right veins (x < -12 mm): without `valid` their ring reads as one long
+    # false gap (57 mm measured here); with it, that part is unmeasured: the placed right gap is
+    # still found, every right gap is flagged at_boundary or is the placed one, the left ring is
+    # unchanged
+    ph = phantoms.la(edge_mm=1.5)
+    m = ph.mesh
+    lo = m.V.min(axis=0) - 5.0
+    lo[0] = -12.0
+    de = phantoms.de_mri_la(ph, spacing_mm=(0.8, 2.2, 0.7),
+                            direction=phantoms._rotation((1.0, 0.0, 0.0), -40.0),
+                            fov_mm=(lo, m.V.max(axis=0) + 5.0), seed=7)
+    res = project_image(m, de.image, mask=de.mask)
+    op = find_openings(m)
+    naive = {r.name: r for r in ring_gaps(m, res.scar, op)}
+    assert max(g.length_mm for g in naive["right"].gaps) > 30.0
+    rings = {r.name: r for r in ring_gaps(m, res.scar, op, valid=np.isfinite(res.intensity))}
+    assert rings["left"].measured_length_mm == pytest.approx(rings["left"].length_mm)
+    assert len(rings["left"].gaps) == 2
+    right = rings["right"]
+    assert 0.3 < right.measured_length_mm / right.length_mm < 0.8
+    th = np.array([de.angle_deg("right", g.centre_xyz[None])[0] for g in right.gaps])
+    placed = np.abs(phantoms._wrap180(th - 180.0)) <= 8.0
+    assert placed.sum() == 1
+    assert all(g.at_boundary for g, p in zip(right.gaps, placed) if not p)

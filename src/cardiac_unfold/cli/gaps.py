@@ -109,6 +109,14 @@ def run(args) -> int:
     color = args.color or ("de_sd" if "de_sd" in pd else scar_name)
     if color not in pd:
         raise OptionError(f"--color {color}: no such point array; the mesh has {', '.join(pd)}")
+    # vertices outside the image's field of view (NaN intensity of the same projection) are
+    # unmeasured, not healthy: their ring positions are neither scar nor gap
+    stem = scar_name[: -len("_scar")] if scar_name.endswith("_scar") else None
+    valid = (
+        np.isfinite(np.asarray(pd[f"{stem}_intensity"], dtype=np.float64))
+        if stem and f"{stem}_intensity" in pd
+        else None
+    )
     uv = np.asarray(pd["uv"], dtype=np.float64)
     openings = find_openings(mesh, uv)
     with stage("measuring the rings"):
@@ -120,6 +128,7 @@ def run(args) -> int:
             groups=args.groups,
             band_mm=band,
             min_gap_mm=args.min_gap_mm,
+            valid=valid,
         )
     if js is not None:
         write_json(
@@ -183,9 +192,17 @@ def run(args) -> int:
                 title=f"{Path(args.unfold).name} ({how})",
             )
     for r in rings:
-        gl = ", ".join(f"{g.length_mm:.1f} mm {g.region or ''}".strip() for g in r.gaps)
+        gl = ", ".join(
+            f"{g.length_mm:.1f} mm {g.region or ''}{' (at the edge)' if g.at_boundary else ''}".strip()
+            for g in r.gaps
+        )
+        seen = (
+            f" ({r.measured_length_mm:.1f} mm measured)"
+            if r.measured_length_mm < r.length_mm - 1e-6
+            else ""
+        )
         print(
-            f"{r.name} ring ({'+'.join(r.veins)}): {r.length_mm:.1f} mm, scar"
+            f"{r.name} ring ({'+'.join(r.veins)}): {r.length_mm:.1f} mm{seen}, scar"
             f" {100 * r.scar_fraction:.1f} %, {len(r.gaps)} gap(s){': ' + gl if gl else ''}"
         )
     return 0

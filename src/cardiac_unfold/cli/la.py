@@ -262,31 +262,34 @@ def run(args) -> int:
         write_json(js, d)
     if png is not None:
         from cardiac_unfold.render.maps import plot_map
-        from cardiac_unfold.render.scar import array_style
+        from cardiac_unfold.render.scar import array_style, plot_scar_map
 
         values = result_mesh.point_data[args.color] if args.color else None
-        # DE arrays (de_sd, de_iir, scar) get the scar scale: yellow at the threshold → red
-        style = array_style(args.color) if args.color else None
-        scale = (
-            {"cmap": style.cmap, "vmin": style.vmin, "vmax": style.vmax,
-             "colorbar_ticks": style.ticks}
-            if style is not None
-            else {}
+        loops = [res.rim, *[h.vertices for h in res.holes]]
+        loop_names = ["", *[n or "" for n in names]]
+        title = (
+            f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
+            f" {args.view} view{', standard layout' if layout else ''}"
+            f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})"
         )
+        # DE arrays (de_sd, de_iir, de_scar, scar) get the DE scale, yellow at the threshold to
+        # red, and no-data (outside the image) hatched
+        style = array_style(args.color) if args.color else None
         with stage(f"drawing {png.name}"):
-            plot_map(
-                res.uv,
-                res.F,
-                png,
-                values=values,
-                loops=[res.rim, *[h.vertices for h in res.holes]],
-                loop_names=["", *[n or "" for n in names]],
-                title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
-                f" {args.view} view{', standard layout' if layout else ''}"
-                f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
-                colorbar_label=style.label if style is not None else (args.color or ""),
-                **scale,
-            )
+            if style is not None:
+                plot_scar_map(res.uv, res.F, png, values=values, style=style, loops=loops,
+                              loop_names=loop_names, title=title)
+            else:
+                plot_map(
+                    res.uv,
+                    res.F,
+                    png,
+                    values=values,
+                    loops=loops,
+                    loop_names=loop_names,
+                    title=title,
+                    colorbar_label=args.color or "",
+                )
     holes = (
         ", ".join(
             f"{(n + ' ') if n else ''}{h.perimeter_mm:.1f} mm"

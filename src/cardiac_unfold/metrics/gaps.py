@@ -19,9 +19,11 @@ measured on the surface, then shown on the unfold:
    band's width closes it there;
 4. *gaps* are the maximal runs of unblocked ring positions at least ``min_gap_mm`` long (default
    2 mm, about one LGE voxel and more than one edge of a 1.5 mm mesh); a gap that ends where an
-   open ring piece ends (at another hole) is flagged ``at_boundary``.
+   open ring piece ends (at another hole) is flagged ``at_boundary``. Ring positions with no
+   *valid* band vertex near them (outside the image's field of view) are unmeasured: neither
+   scar nor gap, and a gap next to them is flagged ``at_boundary`` too.
 
-Reported per ring: the ring length (mm), ``scar_fraction`` (blocked length / ring length), the
+Reported per ring: the ring length (mm), ``scar_fraction`` (blocked length / measured length), the
 gaps (length along the ring in mm, centre in 3D and on the map, start and end, and, when the four
 veins are named, the atrial region of the centre — roof, anterior, posterior, left, right,
 inferior, :func:`~cardiac_unfold.metrics.regions.region_labels`). ``1 − scar_fraction`` plays the
@@ -81,7 +83,8 @@ class Gap:
     region : str or None
         Atrial region of the centre (needs the four veins named).
     at_boundary : bool
-        The gap reaches the end of an open ring piece (another hole).
+        The gap reaches the end of an open ring piece (another hole) or of the measured part of
+        the ring (no data beyond: the gap may be longer).
     """
 
     length_mm: float
@@ -120,13 +123,15 @@ class ScarRing:
     band_mm : (float, float), mm
     length_mm : float, mm
         Total ring length (all pieces).
+    measured_length_mm : float, mm
+        The part of it with data (``valid`` band vertices near it).
     scar_fraction : float
-        Blocked length / ring length.
+        Blocked length / measured length.
     gaps : tuple of Gap
         Longest first.
     xyz : (k, 3) float64, mm; uv : (k, 2) float64, mm or None
         The ring samples; ``piece`` (k,) int the piece of each, ``s`` (k,) float64 its arc
-        length along the piece (mm), ``blocked`` (k,) bool.
+        length along the piece (mm), ``blocked`` (k,) bool, ``measured`` (k,) bool.
     closed : tuple of bool
         Per piece: whether it is a closed loop.
     """
@@ -135,6 +140,7 @@ class ScarRing:
     veins: tuple[str, ...]
     band_mm: tuple[float, float]
     length_mm: float
+    measured_length_mm: float
     scar_fraction: float
     gaps: tuple[Gap, ...]
     xyz: np.ndarray = field(repr=False)
@@ -142,6 +148,7 @@ class ScarRing:
     piece: np.ndarray = field(repr=False)
     s: np.ndarray = field(repr=False)
     blocked: np.ndarray = field(repr=False)
+    measured: np.ndarray = field(repr=False)
     closed: tuple[bool, ...] = ()
 
     def to_dict(self) -> dict:
@@ -150,6 +157,7 @@ class ScarRing:
             "veins": list(self.veins),
             "band_mm": list(self.band_mm),
             "ring_length_mm": self.length_mm,
+            "measured_length_mm": self.measured_length_mm,
             "scar_fraction": self.scar_fraction,
             "gap_fraction": 1.0 - self.scar_fraction,
             "n_gaps": len(self.gaps),
@@ -227,6 +235,25 @@ def _runs(mask: np.ndarray, closed: bool) -> list[tuple[int, int]]:
     return list(zip(starts, ends))
 
 
+def _reached(S, piece, closed, Ls, j, w: float) -> np.ndarray:
+    """Ring samples within ``w`` mm along their piece of the samples ``j`` (the nearest ring
+    samples of some band vertices), across the seam of closed pieces."""
+    out = np.zeros(S.size, dtype=bool)
+    for p, (cl, L) in enumerate(zip(closed, Ls)):
+        on = piece == p
+        sv = np.sort(S[j[piece[j] == p]])
+        if sv.size == 0:
+            continue
+        sq = S[on]
+        k = np.clip(np.searchsorted(sv, sq), 1, max(sv.size - 1, 1))
+        near = np.minimum(np.abs(sq - sv[k - 1]), np.abs(sq - sv[np.minimum(k, sv.size - 1)]))
+        if cl:
+            near = np.minimum(near, np.abs(sq - sv[0] + L))
+            near = np.minimum(near, np.abs(sq - sv[-1] - L))
+        out[on] = near <= w
+    return out
+
+
 def ring_gaps(
     mesh: Mesh,
     scar,
@@ -237,6 +264,7 @@ def ring_gaps(
     band_mm=DEFAULT_BAND_MM,
     min_gap_mm: float = 2.0,
     step_mm: float = 0.5,
+    valid=None,
     geodesics=None,
 ) -> tuple[ScarRing, ...]:
     """The scar ring around each PV pair (or each vein) and its gaps (module notes).
@@ -259,6 +287,13 @@ def ring_gaps(
         Shorter unblocked arcs are not gaps.
     step_mm : float, mm
         Ring sample spacing.
+    valid : (n,) bool, optional
+        Vertices with data (e.g. ``isfinite(de_intensity)``: inside the image's field of view);
+        default every vertex whose ``scar`` is not NaN. Ring positions with no valid band vertex
+        are *unmeasured*: neither scar nor gap.
+    geodesics : optional
+        An object with ``distances(sources) -> (n, k)`` (default
+        :class:`~cardiac_unfold.metrics.geodesic.HeatGeodesics` of the mesh).
 
     Returns
     -------
@@ -294,6 +329,11 @@ def ring_gaps(
             f"scar has {s_arr.shape[0]} values for {V.shape[0]} vertices; expected one per vertex"
         )
     is_scar = np.nan_to_num(s_arr, nan=0.0) > 0.5
+    valid = np.isfinite(s_arr) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
+    if valid.shape[0] != V.shape[0]:
+        raise InputFileError(
+            f"valid has {valid.shape[0]} values for {V.shape[0]} vertices; expected one per vertex"
+        )
     named = openings.named()
     todo = (
         [(k, v) for k, v in PAIRS.items() if all(x in named for x in v)]
@@ -340,25 +380,8 @@ def ring_gaps(
         dist, j = cKDTree(X).query(V[band])
         ok = dist <= half + h
         band, j = band[ok], j[ok]
-        blocked = np.zeros(X.shape[0], dtype=bool)
-        for p in range(len(Xs)):
-            on = piece == p
-            sv = np.sort(S[j[(piece[j] == p) & is_scar[band]]])
-            if sv.size == 0:
-                continue
-            sq = S[on]
-            k = (
-                np.clip(np.searchsorted(sv, sq), 1, sv.size)
-                if sv.size > 1
-                else np.zeros(sq.size, dtype=int)
-            )
-            near = np.minimum(
-                np.abs(sq - sv[np.maximum(k - 1, 0)]), np.abs(sq - sv[np.minimum(k, sv.size - 1)])
-            )
-            if closed[p]:  # across the seam
-                near = np.minimum(near, np.abs(sq - sv[0] + Ls[p]))
-                near = np.minimum(near, np.abs(sq - sv[-1] - Ls[p]))
-            blocked[on] = near <= w
+        blocked = _reached(S, piece, closed, Ls, j[is_scar[band] & valid[band]], w)
+        measured = blocked | _reached(S, piece, closed, Ls, j[valid[band]], w)
         total = float(sum(Ls))
         ds = np.concatenate(
             [
@@ -366,11 +389,14 @@ def ring_gaps(
                 for t, L, cl in zip(Ss, Ls, closed)
             ]
         )
-        frac = float(ds[blocked].sum() / total) if total > 0 else 0.0
+        seen = float(ds[measured].sum())
+        frac = float(ds[blocked].sum() / seen) if seen > 0 else 0.0
         gaps = []
         for p in range(len(Xs)):
             on = np.flatnonzero(piece == p)
-            for a, b in _runs(~blocked[on], closed[p]):
+            # a closed ring with unmeasured parts is cut there: runs do not wrap through them
+            wraps = closed[p] and bool(measured[on].all())
+            for a, b in _runs(measured[on] & ~blocked[on], wraps):
                 n_s = (b - a + 1) if b >= a else (on.size - a + b + 1)
                 length = float(n_s * ds[on[0]])
                 if length < min_gap_mm:
@@ -388,7 +414,9 @@ def ring_gaps(
                         s_mm=(float(S[ia]), float(S[ib])),
                         piece=p,
                         region=region,
-                        at_boundary=not closed[p] and (a == 0 or b == on.size - 1),
+                        at_boundary=(not closed[p] and (a == 0 or b == on.size - 1))
+                        or not measured[on[(a - 1) % on.size]]
+                        or not measured[on[(b + 1) % on.size]],
                     )
                 )
         gaps.sort(key=lambda g: -g.length_mm)
@@ -398,6 +426,7 @@ def ring_gaps(
                 veins=tuple(veins),
                 band_mm=(r0, r1),
                 length_mm=total,
+                measured_length_mm=seen,
                 scar_fraction=frac,
                 gaps=tuple(gaps),
                 xyz=X,
@@ -405,6 +434,7 @@ def ring_gaps(
                 piece=piece,
                 s=S,
                 blocked=blocked,
+                measured=measured,
                 closed=tuple(closed),
             )
         )

@@ -121,22 +121,22 @@ def _label_loops(ax, uv, loops, names, *, fontsize: float = 8):
     for (_, nm), c, p in zip(named, C, pos):
         if np.linalg.norm(p - c) > 1e-9:
             ax.plot([c[0], p[0]], [c[1], p[1]], color="k", lw=0.6)
-        ax.text(
-            p[0],
-            p[1],
-            nm,
-            ha="center",
-            va="center",
-            fontsize=fontsize,
-            weight="bold",
-            bbox={
-                "boxstyle": "round,pad=0.15",
-                "fc": "white",
-                "ec": "0.5",
-                "lw": 0.5,
-                "alpha": 0.9,
-            },
-        )
+        hole_label(ax, p, nm, fontsize=fontsize)
+
+
+def hole_label(ax, xy, name: str, *, fontsize: float = 8, **kw):
+    """A hole's name in the maps' style: bold, centred on ``xy``, in a white rounded box."""
+    return ax.text(
+        xy[0],
+        xy[1],
+        name,
+        ha="center",
+        va="center",
+        fontsize=fontsize,
+        weight="bold",
+        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "0.5", "lw": 0.5, "alpha": 0.9},
+        **kw,
+    )
 
 
 def plot_map(
@@ -155,9 +155,6 @@ def plot_map(
     points_uv: np.ndarray | None = None,
     points_label: str = "",
     dpi: int = 150,
-    vmin: float | None = None,
-    vmax: float | None = None,
-    colorbar_ticks=None,
 ) -> Path:
     """Draw a 2D map and write it as a PNG atomically.
 
@@ -180,15 +177,13 @@ def plot_map(
     points_uv : (k, 2) float, mm, optional
         Points to mark (catheter tips, landmarks), drawn as numbered crosses; ``points_label``
         names them in the legend.
-    vmin, vmax, colorbar_ticks : optional
-        Colour limits and colour-bar ticks of a continuous ``values`` (e.g. the DE scale of
-        :func:`cardiac_unfold.render.scar.array_style`).
     """
     plt = require("matplotlib.pyplot", "render", "drawing a map")
 
     uv = np.asarray(uv, dtype=np.float64)
     F = np.asarray(F)
     fig, ax = plt.subplots(figsize=(7.2, 6.4), constrained_layout=True)
+    vmin = vmax = None
     if values is not None and categorical:
         values = np.asarray(values, dtype=np.float64)
         labels, inv = np.unique(values[np.isfinite(values)], return_inverse=True)
@@ -204,7 +199,7 @@ def plot_map(
             cb = fig.colorbar(pc, ax=ax, ticks=np.arange(len(labels)), shrink=0.8)
             cb.ax.set_yticklabels([LASC_NAMES.get(int(x), str(int(x))) for x in labels])
         else:
-            cb = fig.colorbar(pc, ax=ax, shrink=0.8, ticks=colorbar_ticks)
+            cb = fig.colorbar(pc, ax=ax, shrink=0.8)
         if colorbar_label:
             cb.set_label(colorbar_label)
         if edges:

@@ -135,6 +135,29 @@ def _gap_indices(ring, gap, on: np.ndarray) -> np.ndarray:
     return np.r_[on[S >= a - 1e-9], on[S <= b + 1e-9]]
 
 
+def _hatch_missing(ax, uv, F, values) -> None:
+    """Hatch the triangles with a NaN vertex (no image there: outside the field of view), so
+    that missing data is never read as a value."""
+    from matplotlib.collections import PolyCollection
+
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape[0] != uv.shape[0]:
+        return
+    bad = ~np.isfinite(values)[F].all(axis=1)
+    if bad.any():
+        ax.add_collection(
+            PolyCollection(
+                uv[F[bad]],
+                facecolors="white",
+                edgecolors="0.55",
+                hatch="////",
+                linewidths=0.0,
+                label="no image data",
+            )
+        )
+        ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+
+
 def gap_table(rings) -> list[str]:
     """One line per gap: ``G1  left  7.5 mm  roof``."""
     lines, k = [], 0
@@ -144,7 +167,7 @@ def gap_table(rings) -> list[str]:
             where = g.region or ""
             lines.append(
                 f"G{k}  {r.name:<5} {g.length_mm:5.1f} mm  {where}"
-                f"{'  (at a hole)' if g.at_boundary else ''}"
+                f"{'  (at a hole / no data)' if g.at_boundary else ''}"
             )
     return lines
 
@@ -172,7 +195,7 @@ def plot_scar_map(
     """
     plt = require("matplotlib.pyplot", "render", "drawing a scar map")
     from cardiac_unfold.render import save_figure
-    from cardiac_unfold.render.maps import draw_map
+    from cardiac_unfold.render.maps import draw_map, hole_label
 
     uv = np.asarray(uv, dtype=np.float64)
     ring_uv = [r.uv for r in rings if r.uv is not None]
@@ -195,14 +218,20 @@ def plot_scar_map(
         label_size=10,
     )
     pc = draw_map(ax, uv, F, **kw)
+    _hatch_missing(ax, uv, F, kw["values"])
     cb = fig.colorbar(pc, ax=ax if not zoom else [ax, az], shrink=0.75, ticks=style.ticks)
     cb.set_label(style.label)
     if rings:
         _draw_rings(ax, rings)
         txt = []
         for r in rings:
+            seen = (
+                f" of {100 * r.measured_length_mm / r.length_mm:.0f} % measured"
+                if r.measured_length_mm < r.length_mm - 1e-6
+                else ""
+            )
             txt.append(
-                f"{r.name} ring ({'+'.join(r.veins)}): scar {100 * r.scar_fraction:.0f} %,"
+                f"{r.name} ring ({'+'.join(r.veins)}): scar {100 * r.scar_fraction:.0f} %{seen},"
                 f" {len(r.gaps)} gap{'s' if len(r.gaps) != 1 else ''}"
             )
         txt += gap_table(rings)
@@ -222,14 +251,13 @@ def plot_scar_map(
         half = 0.5 * float(max(hi - lo)) * 1.2
         mid = 0.5 * (lo + hi)
         draw_map(az, uv, F, **{**kw, "loop_names": ()})
+        _hatch_missing(az, uv, F, kw["values"])
         _draw_rings(az, rings, label_size=12)
         # enlarged, every hole is big enough to carry its name at its centre
         for lp, nm in zip(loops, loop_names):
             c = uv[lp].mean(axis=0)
             if nm and (np.abs(c - mid) < half).all():
-                az.text(c[0], c[1], nm, ha="center", va="center", fontsize=12, weight="bold",
-                        clip_on=True, bbox={"boxstyle": "round,pad=0.15", "fc": "white",
-                                            "ec": "0.5", "lw": 0.5, "alpha": 0.85})
+                hole_label(az, c, nm, fontsize=12, clip_on=True)
         az.set_xlim(mid[0] - half, mid[0] + half)
         az.set_ylim(mid[1] - half, mid[1] + half)
         az.set_title("enlarged on the PV rings (dashed: ring; blue: gaps)")
@@ -297,7 +325,7 @@ def render_scar_views(
     shown = mesh.replace(V=place(mesh.V))
     poly = to_pyvista(shown)
     vals = np.asarray(mesh.point_data[scalars], dtype=np.float64)
-    poly.point_data["_shown"] = np.where(np.isfinite(vals), vals, style.vmin)
+    poly.point_data["_shown"] = vals  # NaN (no image data) drawn white
     pl = pv.Plotter(off_screen=True, shape=(1, 3), window_size=list(window_size), border=False)
     r = float(np.linalg.norm(np.ptp(mesh.V, axis=0)))
     # back faces culled: the inside of the far wall does not show through the openings (the MV,
@@ -318,6 +346,7 @@ def render_scar_views(
             poly,
             culling=cull,
             scalars="_shown",
+            nan_color="white",
             cmap=style.cmap,
             clim=(0.0, 1.0) if binary else (style.vmin, style.vmax),
             smooth_shading=True,
@@ -363,6 +392,8 @@ def render_scar_views(
         d = axis(look_from)
         pl.camera_position = [tuple(c + 2.0 * r * d), tuple(c), tuple(axis(up))]
         pl.add_text(name, font_size=12, color="black", position="upper_edge")
+    if not np.isfinite(vals).all():
+        title = f"{title}   (white: no image data)".strip()
     if title:
         pl.subplot(0, 0)
         pl.add_text(title, font_size=9, color="black", position="lower_left")
