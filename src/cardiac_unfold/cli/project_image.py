@@ -112,7 +112,8 @@ def add_parser(sub):
         type=float,
         default=None,
         metavar="T",
-        help="scar where de_iir >= T instead (e.g. 1.32, Benito et al. 2017)",
+        help="scar where de_iir >= T instead (e.g. 1.32, Benito et al. 2017, defined on the"
+        " wall's mean intensity: use with --projection mean)",
     )
     p.add_argument("--prefix", default="de", help="prefix of the output arrays (default: de)")
     p.add_argument(
