@@ -150,7 +150,9 @@ def add_parser(sub):
         "--color",
         metavar="ARRAY",
         default=None,
-        help="--png: colour the map by this point array (e.g. scar, voltage); default: none",
+        help="--png: colour the map by this point array (e.g. scar, voltage); de_sd, de_iir and"
+        " de_scar (project-image) get the DE scale, yellow at the scar threshold to red;"
+        " default: none",
     )
     p.add_argument(
         "--name-holes",
@@ -305,21 +307,34 @@ def run(args) -> int:
         write_json(js, d)
     if png is not None:
         from cardiac_unfold.render.maps import plot_map
+        from cardiac_unfold.render.scar import array_style, plot_scar_map
 
         values = result_mesh.point_data[args.color] if args.color else None
+        loops = [res.rim, *[h.vertices for h in res.holes]]
+        loop_names = ["", *[n or "" for n in names]]
+        title = (
+            f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
+            f" {args.view} view{', standard layout' if layout else ''}"
+            f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})"
+        )
+        # DE arrays (de_sd, de_iir, de_scar, scar) get the DE scale, yellow at the threshold to
+        # red, and no-data (outside the image) hatched
+        style = array_style(args.color) if args.color else None
         with stage(f"drawing {png.name}"):
-            plot_map(
-                res.uv,
-                res.F,
-                png,
-                values=values,
-                loops=[res.rim, *[h.vertices for h in res.holes]],
-                loop_names=["", *[n or "" for n in names]],
-                title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
-                f" {args.view} view{', standard layout' if layout else ''}"
-                f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
-                colorbar_label=args.color or "",
-            )
+            if style is not None:
+                plot_scar_map(res.uv, res.F, png, values=values, style=style, loops=loops,
+                              loop_names=loop_names, title=title)
+            else:
+                plot_map(
+                    res.uv,
+                    res.F,
+                    png,
+                    values=values,
+                    loops=loops,
+                    loop_names=loop_names,
+                    title=title,
+                    colorbar_label=args.color or "",
+                )
     holes = (
         ", ".join(
             f"{(n + ' ') if n else ''}{h.perimeter_mm:.1f} mm"

@@ -121,22 +121,22 @@ def _label_loops(ax, uv, loops, names, *, fontsize: float = 8):
     for (_, nm), c, p in zip(named, C, pos):
         if np.linalg.norm(p - c) > 1e-9:
             ax.plot([c[0], p[0]], [c[1], p[1]], color="k", lw=0.6)
-        ax.text(
-            p[0],
-            p[1],
-            nm,
-            ha="center",
-            va="center",
-            fontsize=fontsize,
-            weight="bold",
-            bbox={
-                "boxstyle": "round,pad=0.15",
-                "fc": "white",
-                "ec": "0.5",
-                "lw": 0.5,
-                "alpha": 0.9,
-            },
-        )
+        hole_label(ax, p, nm, fontsize=fontsize)
+
+
+def hole_label(ax, xy, name: str, *, fontsize: float = 8, **kw):
+    """A hole's name in the maps' style: bold, centred on ``xy``, in a white rounded box."""
+    return ax.text(
+        xy[0],
+        xy[1],
+        name,
+        ha="center",
+        va="center",
+        fontsize=fontsize,
+        weight="bold",
+        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "0.5", "lw": 0.5, "alpha": 0.9},
+        **kw,
+    )
 
 
 def plot_map(
