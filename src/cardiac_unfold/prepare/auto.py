@@ -303,7 +303,8 @@ def ring_for_point(mesh: Mesh, finder, point, *, name: str, max_distance_mm: flo
     at the far end, half-way or just inside the ostium gives one and the same loop. When no
     protrusion holds the point (e.g. on the antrum just outside the ring), the protrusion whose
     ring centre is nearest (within its radius + 5 mm) is taken; else the rings are grown from the
-    point itself (:meth:`~cardiac_unfold.prepare.ostia.OstiumFinder.find`).
+    point itself (:meth:`~cardiac_unfold.prepare.ostia.OstiumFinder.find`), stepping it into the
+    lumen when that ring is wider than an ostium (:func:`_ring_stepping_in`).
 
     Parameters
     ----------
@@ -334,4 +335,28 @@ def ring_for_point(mesh: Mesh, finder, point, *, name: str, max_distance_mm: flo
     near = [r for r in rings if np.linalg.norm(r.centroid - p) < r.radius_mm + 5.0]
     if near:
         return min(near, key=lambda r: np.linalg.norm(r.centroid - p)), "vein"
-    return finder.find(p, name=name, max_distance_mm=max_distance_mm), "point"
+    return _ring_stepping_in(mesh, finder, p, name=name, max_distance_mm=max_distance_mm), "point"
+
+
+def _ring_stepping_in(mesh: Mesh, finder, p: np.ndarray, *, name: str, max_distance_mm: float,
+                      step_mm: float = 4.0, max_steps: int = 3):
+    """Rings grown from the point; when the ring is wider than an ostium (the point sat at the
+    end of a shallow lobe, where the rings cannot tell it from the body), the point is stepped
+    ``step_mm`` at a time towards the body's centroid (into the lumen) and the first ring of an
+    ostium's size is taken. Measured on b002's appendage, a 9 mm-deep lobe with an 85 mm mouth:
+    from its far end the ring is 124 mm around; 8 mm in, 84 mm, 3.5 mm from its label border."""
+    from cardiac_unfold.prepare.gate import MAX_OSTIUM_PERIMETER_MM
+
+    ring = finder.find(p, name=name, max_distance_mm=max_distance_mm)
+    if 2 * np.pi * ring.radius_mm <= MAX_OSTIUM_PERIMETER_MM:
+        return ring
+    c = area_centroid(np.asarray(mesh.V), np.asarray(mesh.F))
+    u = (c - p) / max(float(np.linalg.norm(c - p)), 1e-9)
+    for k in range(1, max_steps + 1):
+        try:
+            r = finder.find(p + k * step_mm * u, name=name, max_distance_mm=max_distance_mm)
+        except LandmarkError:
+            continue
+        if 2 * np.pi * r.radius_mm <= MAX_OSTIUM_PERIMETER_MM:
+            return r
+    return ring
