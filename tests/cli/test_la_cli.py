@@ -52,6 +52,8 @@ def test_la_outputs_follow_the_contract(la_file, tmp_path, capsys):
             "0.5",
             "--boundary",
             "disc",
+            "--method",
+            "desbrun",
         ]
     )
     assert code == 0
@@ -154,9 +156,12 @@ def test_flip_warning_is_printed(tmp_path, capsys):
     path = write_mesh(Mesh(V, F), tmp_path / "spiky.vtp")
     with warnings.catch_warnings():
         warnings.simplefilter("always")  # the pytest config turns warnings into errors
-        assert cli.main(["la", str(path), "-o", str(tmp_path / "u.vtp"), "--boundary", "disc"]) == 0
-    err = capsys.readouterr().err
-    assert "warning:" in err and "--method mvc" in err
+        args = ["la", str(path), "-o", str(tmp_path / "u.vtp"), "--boundary", "disc"]
+        assert cli.main([*args, "--method", "desbrun"]) == 0
+        err = capsys.readouterr().err
+        assert "warning:" in err and "--method harmonic repairs folds" in err
+        assert cli.main(args) == 0  # the default repairs them: no warning
+    assert "warning:" not in capsys.readouterr().err
 
 
 def test_help_has_a_worked_example(capsys):

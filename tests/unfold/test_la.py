@@ -57,7 +57,8 @@ def _to3d(P, seed):
 # ---------------------------------------------------------------------------------------------
 # exact: linear precision
 @pytest.mark.parametrize(
-    ("method", "lam"), [("desbrun", 0.0), ("desbrun", 0.5), ("desbrun", 1.0), ("mvc", 1.0)]
+    ("method", "lam"),
+    [("desbrun", 0.0), ("desbrun", 0.5), ("desbrun", 1.0), ("mvc", 1.0), ("harmonic", 1.0)],
 )
 def test_planar_mesh_with_boundary_on_itself_is_reproduced(method, lam):
     # Flat irregular mesh moved into 3D by a random rigid motion (seed 7); its boundary is fixed
@@ -89,7 +90,8 @@ def test_unfold_of_a_flat_disc_with_a_hole_is_the_mesh_itself(lam):
     # start (rim vertex 0 at angle 0) fixes the rotation: uv equals the input's 2D coordinates.
     P, F, rim, hole = _annulus(13)
     V = _to3d(P, 9)
-    res = unfold_la(Mesh(V, F), boundary="disc", lam=lam, start_xyz=V[0])
+    method = "harmonic" if lam == 1.0 else "desbrun"  # the area flow is on the square only
+    res = unfold_la(Mesh(V, F), boundary="disc", lam=lam, start_xyz=V[0], method=method)
     # scale = sqrt(area of 64-gon / area of the 64-gon inscribed in the unit circle) = 20 exactly
     assert res.scale == pytest.approx(R_OUT, rel=1e-12)
     assert np.abs(res.uv - P).max() < 1e-9
@@ -161,8 +163,10 @@ def test_rigid_motion_does_not_change_uv(la_open, boundary):
     assert a.start_vertex == b.start_vertex
     np.testing.assert_allclose(b.uv, a.uv, atol=1e-9 * a.scale)
     s = a.rim[5]
-    c = unfold_la(m, boundary=boundary, start_xyz=m.V[s], lam=0.5)
-    d = unfold_la(moved, boundary=boundary, start_xyz=moved.V[s], lam=0.5)
+    # λ = 0.5: the area flow on the square, the paper's mix on the disc
+    kw = {"lam": 0.5, "method": "harmonic" if boundary == "square" else "desbrun"}
+    c = unfold_la(m, boundary=boundary, start_xyz=m.V[s], **kw)
+    d = unfold_la(moved, boundary=boundary, start_xyz=moved.V[s], **kw)
     assert c.start_vertex == s == d.start_vertex
     np.testing.assert_allclose(d.uv, c.uv, atol=1e-9 * c.scale)
 
@@ -243,20 +247,38 @@ def test_mv_near_picks_another_loop(la_open):
     assert len(res.holes) == 5
 
 
-def test_flip_warning_names_mvc():
+def _spiky_disc():
     # Spiky random heights over a flat disc (seed 0) make obtuse triangles with negative cotangent
-    # weights: the harmonic map folds, the mean-value map cannot.
+    # weights: the mesh's own cotangent (desbrun, λ = 1) map folds.
     rng = np.random.default_rng(0)
     t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
     P = np.r_[np.c_[np.cos(t), np.sin(t)] * 10, rng.uniform(-7, 7, (60, 2))]
     F = Delaunay(P).simplices
     a = geometry.face_areas(P, F)
     F[a < 0] = F[a < 0][:, ::-1]
-    V = np.c_[P, np.r_[np.zeros(24), rng.uniform(0, 15, 60)]]
-    with pytest.warns(CardiacUnfoldWarning, match="--method mvc"):
-        res = unfold_la(Mesh(V, F), boundary="disc")
+    return Mesh(np.c_[P, np.r_[np.zeros(24), rng.uniform(0, 15, 60)]], F)
+
+
+def test_flip_warning_names_the_fold_free_methods():
+    m = _spiky_disc()
+    with pytest.warns(CardiacUnfoldWarning, match="--method harmonic repairs folds; --method mvc"):
+        res = unfold_la(m, boundary="disc", method="desbrun")
     assert res.n_flipped > 0
-    assert unfold_la(Mesh(V, F), boundary="disc", method="mvc").n_flipped == 0
+    assert unfold_la(m, boundary="disc", method="mvc").n_flipped == 0
+
+
+@pytest.mark.parametrize(("lam", "boundary"), [(1.0, "disc"), (1.0, "square"), (0.0, "square")])
+def test_default_harmonic_map_does_not_fold_where_cotangent_weights_do(lam, boundary):
+    # the same mesh: intrinsic Delaunay weights + the local repair leave no fold, at both ends of λ
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CardiacUnfoldWarning)  # zero-area rim ears on the square
+        res = unfold_la(_spiky_disc(), boundary=boundary, lam=lam)
+    assert res.n_flipped == 0 and res.method == "harmonic"
+
+
+def test_area_flow_is_on_the_square_only(la_open):
+    with pytest.raises(OptionError, match="on the square only"):
+        unfold_la(la_open.mesh, boundary="disc", lam=0.5)
 
 
 def test_degenerate_ear_on_the_square_is_counted():
@@ -273,11 +295,11 @@ def test_degenerate_ear_on_the_square_is_counted():
 
 def test_solvers_agree():
     m = phantoms.hemisphere(radius_mm=20.0, n_vertices=1500, seed=2)
-    a = unfold_la(m, solver="superlu", lam=0.5)
+    a = unfold_la(m, solver="superlu", lam=0.5, method="desbrun")
     assert a.solver.startswith("superlu")
     if not solvers.pardiso_available():
         pytest.skip("pypardiso not installed (extra 'fast')")
-    b = unfold_la(m, solver="pardiso", lam=0.5)
+    b = unfold_la(m, solver="pardiso", lam=0.5, method="desbrun")
     assert b.solver == "pardiso-lu"
     np.testing.assert_allclose(b.uv, a.uv, atol=1e-9 * a.scale)
     c = unfold_la(m, solver="pardiso")

@@ -20,9 +20,11 @@ from cardiac_unfold.mesh import write_mesh
 HELP = """\
 Flatten an LA surface opened at the mitral valve (MV) onto a square or a disc (Karim et al. 2014):
 the MV rim (the longest boundary loop) is spread over the 2D boundary by arc length and the
-surface is mapped inside it by minimising  lambda * conformal + (1 - lambda) * authalic  energy
-(Desbrun et al. 2002). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays a
-hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
+surface is mapped inside it. --lambda trades angles for areas: 1 = the angle-faithful discrete
+harmonic map (intrinsic Delaunay weights, no folds), 0 = the area-faithful map (a density-
+equalizing flow from it; the rim slides along the border), in between a measured trade-off.
+--method desbrun is the paper's exact method (lambda * Dirichlet + (1 - lambda) * Desbrun's chi
+energy). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays a hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
 'source_id' and every input array; its cells are the real triangles only.
 
 examples:
@@ -35,12 +37,13 @@ examples:
       --labels --mv-plane ../shared/data/lasc2013_b002/data/mri/testing/b002/mitralplane.csv \\
       --layout standard -o b002_unfold.vtp --png b002_unfold.png
 
-Defaults: --boundary square, --lambda 1.0 (conformal: angle preserving, and the fastest solve),
---method desbrun, --view epi (as seen from outside; the map is mirrored if the faces point
+Defaults: --boundary square, --lambda 1.0 (angle-faithful, and the fastest), --method harmonic,
+--view epi (as seen from outside; the map is mirrored if the faces point
 inward), start = the rim vertex towards which the chamber leans over the valve (from the rim
 centroid towards the surface's area centroid, within the rim plane). Coordinates starting with
 '-' need '=': --start=-10,2,3. A --start or --mv-near farther than 20 mm from the rim is an error.
-If triangles fold in 2D (a warning says so) use --method mvc, which never folds.
+The default map has no folded triangles on the real atria we test; --method desbrun can fold
+on obtuse triangles (a warning says so).
 """
 
 
@@ -73,14 +76,16 @@ def add_parser(sub):
         type=float,
         default=1.0,
         metavar="L",
-        help="0 <= L <= 1: weight of the conformal term; 1 - L weighs the authalic term"
-        " (default: 1.0, conformal)",
+        help="0 <= L <= 1: 1 = angle-faithful (harmonic), 0 = area-faithful, in between a"
+        " trade-off; --method desbrun: weight of the Dirichlet term, 1 - L of Desbrun's chi term"
+        " (default: 1.0)",
     )
     p.add_argument(
         "--method",
         choices=METHODS,
-        default="desbrun",
-        help="desbrun: the lambda mix (default); mvc: mean-value weights, never fold;"
+        default="harmonic",
+        help="harmonic (default): intrinsic-Delaunay harmonic map + area flow for lambda < 1;"
+        " desbrun: the paper's lambda mix of cotangent and chi weights; mvc: mean-value weights;"
         " tutte: uniform weights",
     )
     p.add_argument(

@@ -77,7 +77,7 @@ from cardiac_unfold.errors import MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh import checks, geometry, topology
 from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
-from cardiac_unfold.unfold import solvers, weights
+from cardiac_unfold.unfold import area, harmonic, solvers, weights
 from cardiac_unfold.unfold.boundary import (
     BOUNDARIES,
     Hole,
@@ -89,7 +89,7 @@ from cardiac_unfold.unfold.boundary import (
     ring_label,
 )
 
-METHODS = ("desbrun", "mvc", "tutte")
+METHODS = ("harmonic", "desbrun", "mvc", "tutte")
 VIEWS = ("epi", "endo")
 #: a --start / --mv-near point farther than this from the rim is taken for a mistake (mm)
 LANDMARK_TOLERANCE_MM = 20.0
@@ -142,6 +142,12 @@ class LAUnfold:
         requested view) or ``"flat"`` (undecidable; face orientation kept).
     repairs : tuple of str
         What :func:`cardiac_unfold.mesh.checks.repair` changed before unfolding.
+    folds_repaired : int
+        ``method="harmonic"``: triangles that folded (or collapsed) in the solve and were
+        repaired locally (:func:`cardiac_unfold.unfold.harmonic.repair_folds`).
+    area_flow : mapping or None
+        ``method="harmonic"`` with λ < 1: what the area flow did
+        (:meth:`cardiac_unfold.unfold.area.AreaFlow.to_dict`).
     """
 
     mesh: Mesh
@@ -160,6 +166,8 @@ class LAUnfold:
     view: str
     orientation: str
     repairs: tuple[str, ...] = ()
+    folds_repaired: int = 0
+    area_flow: Mapping | None = None
 
     def __post_init__(self):
         for name in ("uv", "rim"):
@@ -227,6 +235,8 @@ class LAUnfold:
             "solver": self.solver,
             "timings_s": dict(self.timings),
             "repairs": list(self.repairs),
+            "folds_repaired": self.folds_repaired,
+            "area_flow": dict(self.area_flow) if self.area_flow is not None else None,
             "units": {"xyz": "mm", "uv": "mm", "area": "mm^2", "timings": "s"},
         }
 
@@ -344,19 +354,28 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
 
 
 def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str):
-    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds)."""
+    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds, Repair or None).
+
+    ``method="harmonic"``: the fold-free harmonic map of :mod:`cardiac_unfold.unfold.harmonic`
+    (λ is applied afterwards by the caller)."""
     t0 = time.perf_counter()
     n = V.shape[0]
+    if method == "harmonic":
+        L, _ = harmonic.intrinsic_laplacian(V, F)
+        t1 = time.perf_counter()
+        uv, res = harmonic.solve_fixed(L, fixed, fixed_uv, symmetric=True, solver=solver)
+        rep = harmonic.repair_folds(V, F, uv, fixed)
+        return rep.uv, res, t1 - t0, rep
     w, spd = _directed_weights(V, F, lam, method)
     A, b, free = _assemble(n, F, w, fixed, fixed_uv, upper=spd)
     t1 = time.perf_counter()
     uv = np.empty((n, 2))
     uv[fixed] = fixed_uv
     if free.size == 0:
-        return uv, solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0), t1 - t0
+        return uv, solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0), t1 - t0, None
     res = solvers.solve(A, b, symmetric=spd, solver=solver, storage="upper" if spd else "full")
     uv[free] = res.X
-    return uv, res, t1 - t0
+    return uv, res, t1 - t0, None
 
 
 def parameterize(
@@ -451,7 +470,7 @@ def parameterize(
             f"{int((~used).sum())} vertices are not used by any triangle; drop them first"
             " (cardiac_unfold.mesh.checks.repair)"
         )
-    uv, _, _ = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)
+    uv, _, _, _ = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)
     return uv
 
 
@@ -504,7 +523,7 @@ def unfold_la(
     *,
     boundary: str = "square",
     lam: float = 1.0,
-    method: str = "desbrun",
+    method: str = "harmonic",
     start_xyz=None,
     mv_near_xyz=None,
     fill_holes_below_mm: float | None = None,
@@ -524,14 +543,18 @@ def unfold_la(
     boundary : {"square", "disc"}
         2D boundary the rim is mapped to, by arc length.
     lam : float, 0 ≤ lam ≤ 1, default 1.0
-        Weight of the conformal (Dirichlet) term; 1 − lam weighs the authalic term (Karim et al.
-        eq. 7). The default 1.0 is the pure conformal map: angle preserving, the best-conditioned
-        system (symmetric positive definite) and the fastest; lower values trade angles for areas.
-        ``method="desbrun"`` only.
-    method : {"desbrun", "mvc", "tutte"}
-        ``"desbrun"``: the λ-mix of Karim et al.; ``"mvc"``: Floater's mean-value weights, never
-        folds with this convex boundary (use it when desbrun reports flipped triangles);
-        ``"tutte"``: uniform weights (one-to-one, but neither conformal nor authalic).
+        The angle/area trade-off. ``method="harmonic"``: 1 = the angle-faithful discrete harmonic
+        map (:mod:`cardiac_unfold.unfold.harmonic`), 0 = the area-faithful map (every triangle
+        keeps its share of the area, :mod:`cardiac_unfold.unfold.area`), in between the
+        harmonic map moved by the area flow towards target areas ``A3^(1−λ) · A2^λ`` (a measured
+        monotone trade-off, ``docs/la_unfold.md``). ``method="desbrun"``: Karim et al.'s eq. 7,
+        the weight of the Dirichlet term (1 − lam weighs Desbrun's χ term; λ changes little).
+    method : {"harmonic", "desbrun", "mvc", "tutte"}
+        ``"harmonic"`` (default): intrinsic-Delaunay cotangent weights plus a local repair, no
+        folds on the real atria (:mod:`cardiac_unfold.unfold.harmonic`), and λ as above;
+        ``"desbrun"``: the paper's λ-mix of the mesh's cotangent and χ weights (may fold on
+        obtuse triangles); ``"mvc"``: Floater's mean-value weights, never folds with this convex
+        boundary; ``"tutte"``: uniform weights (one-to-one, but neither conformal nor authalic).
     start_xyz : (3,) float, mm, optional
         The rim vertex nearest this point is mapped to the start of the boundary: the corner
         uv = (0, 0) of the square or angle 0 of the disc. Default: see
@@ -589,9 +612,15 @@ def unfold_la(
     _check_choice(view, VIEWS, "view")
     _check_choice(solver, solvers.SOLVERS, "solver")
     lam = _check_lam(lam)
-    if method != "desbrun" and lam != 1.0:
+    if method not in ("desbrun", "harmonic") and lam != 1.0:
         raise OptionError(
-            f"--lambda applies to --method desbrun only; --method {method} has no lambda"
+            f"--lambda applies to --method harmonic and desbrun only; --method {method} has no"
+            " lambda"
+        )
+    if method == "harmonic" and lam < 1.0 and boundary != "square":
+        raise OptionError(
+            f"--lambda {lam:g} (the area flow) is available on the square only; use --boundary"
+            " square, or --method desbrun for the paper's lambda mix on the disc"
         )
     start_xyz = _check_point(start_xyz, "the start point")
     mv_near_xyz = _check_point(mv_near_xyz, "the MV point")
@@ -715,7 +744,18 @@ def unfold_la(
     Vf = np.concatenate([V, centres]) if centres.size else V
     Ff = np.concatenate([F, fans]) if fans.size else F
     buv = boundary_positions(rim_parameter(V, rim), boundary)
-    uvf, res, t_asm = _solve_uv(Vf, Ff, rim, buv, lam=lam, method=method, solver=solver)
+    uvf, res, t_asm, repair = _solve_uv(Vf, Ff, rim, buv, lam=lam, method=method, solver=solver)
+    t_flow = 0.0
+    flow = None
+    if method == "harmonic" and lam < 1.0:
+        t0 = time.perf_counter()
+        target = geometry.face_areas(Vf, Ff)
+        target = np.maximum(target, 1e-9 * target.mean())  # a degenerate fan triangle: ~0, not 0
+        flow = area.equalize(
+            uvf, Ff, target, boundary=boundary, lam=lam, fixed=rim, V=Vf, n_counted=F.shape[0]
+        )
+        uvf = flow.uv
+        t_flow = time.perf_counter() - t0
     uv = uvf[:n]
 
     # --- scale, flips, view ---------------------------------------------------------------------
@@ -732,7 +772,8 @@ def unfold_la(
     uv = np.ascontiguousarray(uv)
     if n_flip:
         hint = (
-            " use --method mvc (mean-value weights never fold with this convex boundary)"
+            " the default --method harmonic repairs folds; --method mvc never folds with this"
+            " convex boundary"
             if method == "desbrun"
             else " check the mesh for overlapping or folded triangles"
         )
@@ -755,6 +796,7 @@ def unfold_la(
         "assembly": t_asm,
         "factorization": res.factorization_s,
         "solve": res.solve_s,
+        "area_flow": t_flow,
         "total": t_end - t_start,
     }
     return LAUnfold(
@@ -774,6 +816,8 @@ def unfold_la(
         view=view,
         orientation=orientation,
         repairs=actions,
+        folds_repaired=repair.n_folded_before if repair is not None else 0,
+        area_flow=flow.to_dict() if flow is not None else None,
     )
 
 
