@@ -155,6 +155,26 @@ def stage_la(out: Path, summary: dict) -> None:
             "catheter_tips": {"n": int(len(tips)), "distance_mm_max": float(dmm.max()),
                               "round_trip_error_mm": round_trip},
         }
+    # the same atrium in three maps (the paper's method, the trade-off, the area-faithful map),
+    # coloured by the area ratio, with a 3D→2D→3D round trip on each
+    from cardiac_unfold.render.maps import compare_maps
+
+    panels, three = [], {}
+    for key, title, kw in (
+        ("desbrun_0.5", "Karim 2014 (--method desbrun, λ = 0.5)", {"method": "desbrun", "lam": 0.5}),
+        ("harmonic_0.5", "trade-off (λ = 0.5)", {"lam": 0.5}),
+        ("harmonic_0", "area-faithful (λ = 0)", {"lam": 0.0}),
+    ):
+        res, _ = unfold_la_standard(mesh, **kw)
+        umap = UnfoldMap(res.V, res.F, res.uv)
+        uv, _, _ = umap.to_uv(res.V[tips_idx])
+        back, _ = umap.to_xyz(uv)
+        three[key] = {"n_flipped": res.n_flipped,
+                      "round_trip_error_mm": float(np.abs(back - res.V[tips_idx]).max())}
+        panels.append((title, res, hole_names(res)))
+    compare_maps(panels, d / "la_three_maps.png",
+                 title="LA phantom: the same atrium in three maps (standard layout)")
+    rows["three_maps"] = {"files": ["la/la_three_maps.png"], **three}
     # hemisphere → disc (λ = 1) against the stereographic projection (exact for the smooth map)
     hemi = phantoms.hemisphere(radius_mm=20.0, n_vertices=8000)
     hres = unfold_la(hemi, boundary="disc")

@@ -54,15 +54,20 @@ def test_metrics_writes_json_figures_html_and_mesh(case, capsys):
             "5",
             "--title",
             "phantom",
+            "--tradeoff",
         ]
     )
     assert code == 0
     text = capsys.readouterr().out
+    assert "antrum share (map / 3D, 5/10/15 mm)" in text and "(monotone)" in text
     assert "holes named by sidecar" in text and "paper 1.032 ± 0.034" in text
     d = json.loads((out / "metrics.json").read_text())
     assert d["lesion_rings"]["ring_mm"] == 4.0
     assert set(d["landmarks"]["groups"]) == {"a", "b"}
     assert d["distortion"]["n_flipped"] == 0
+    assert set(d["antrum_share"]["veins"]) == {"LSPV", "LIPV", "RSPV", "RIPV", "LAA"}
+    assert d["antrum_share"]["veins"]["LSPV"]["10mm"]["ratio"] > 0
+    assert d["tradeoff"]["lambda"] == [1.0, 0.75, 0.5, 0.25, 0.0] and d["tradeoff"]["monotone"]
     for png in (
         "distortion_map",
         "area_map",
@@ -77,6 +82,7 @@ def test_metrics_writes_json_figures_html_and_mesh(case, capsys):
         assert p.stat().st_size > 20_000, png
     page = (out / "index.html").read_text()
     assert "distortion_map.png" in page and "Lesion rings" in page and "0.964" in page
+    assert "Antrum share" in page and "trade-off" in page
     assert (out / "unfold_metrics.vtp").stat().st_size > 0
 
 

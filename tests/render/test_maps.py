@@ -65,3 +65,16 @@ def test_large_uncoloured_maps_are_filled_not_wireframed(unfold, monkeypatch):
         assert len(ax.collections) == 1  # one filled triangulation
     finally:
         plt.close(fig)
+
+
+def test_compare_maps_writes_one_png_with_a_panel_per_map(unfold, tmp_path):
+    from PIL import Image
+
+    from cardiac_unfold.render.maps import compare_maps
+
+    area = unfold_la(phantoms.la(edge_mm=3.0).mesh, lam=0.0)
+    names = [f"H{i}" for i in range(len(unfold.holes))]
+    p = compare_maps([("harmonic", unfold, names), ("area", area, None)], tmp_path / "c.png")
+    with Image.open(p) as im:
+        w, h = im.size
+    assert w > 2 * h  # two square panels side by side and a colour bar

@@ -19,6 +19,10 @@ Measure how faithful an LA unfold (an output of 'cardiac-unfold la') is, followi
   * lesion rings: points RING_MM (geodesic) around each vein ostium, ratio 2D/3D of their
     distance to the ostium per side, next to the paper's 1.032 +/- 0.034 (left) and
     0.964 +/- 0.039 (right) (Fig. 13);
+  * antrum share: the map's share over the 3D share of the wall within 5, 10, 15 mm (geodesic)
+    of each named ostium (1 = the antrum gets its area; the harmonic map gives 0.05-0.7);
+  * with --tradeoff: the surface unfolded again at lambda 1, 0.75, 0.5, 0.25, 0, and the
+    angle/area trade-off (mean |log2 area ratio| against mean sigma1/sigma2);
   * textures (stripes, checkerboard, spots) defined in 3D, on the surface and on the map.
 
 OUTDIR receives metrics.json (every number), unfold_metrics.vtp (the unfold with the distortion
@@ -31,7 +35,7 @@ coordinates; exactly four holes needed). Without names, regions and rings are sk
 
 example:
   cardiac-unfold la ../shared/data/lasc2013_b002/data/mri/testing/b002/gt_std_mesh.vtp -o b002.vtp
-  cardiac-unfold metrics b002.vtp -o b002_metrics
+  cardiac-unfold metrics b002.vtp -o b002_metrics --tradeoff
   cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003.vtp
   cardiac-unfold metrics b003.vtp -o b003_metrics --left-dir=0,0,-1 --superior-dir=1,1,0
   cardiac-unfold metrics la_unfold.vtp --landmarks points.csv --ostia ostia.json --ring-mm 5
@@ -116,6 +120,12 @@ def add_parser(sub):
     )
     p.add_argument("--title", default=None, help="title of the figures and the page")
     p.add_argument("--no-figures", action="store_true", help="numbers and meshes only")
+    p.add_argument(
+        "--tradeoff",
+        action="store_true",
+        help="also unfold the surface at lambda 1, 0.75, 0.5, 0.25, 0 and report the angle/area"
+        " trade-off curve (mean |log2 area ratio| vs mean sigma1/sigma2)",
+    )
     add_units(p)
     return p
 
@@ -160,6 +170,7 @@ def run(args) -> int:
             ring_points=args.ring_points,
             region_landmarks=args.region_landmarks,
             method=args.geodesic,
+            tradeoff=args.tradeoff,
         )
     with stage(f"writing the report to {out}"):
         files = write_report(
@@ -192,6 +203,20 @@ def run(args) -> int:
                     f" {s[side]['sd']:.3f} (÷ local scale {loc['mean']:.3f} ± {loc['sd']:.3f});"
                     f" paper {p['mean']:.3f} ± {p['sd']:.3f}"
                 )
+    if rep.tradeoff is not None:
+        c = rep.tradeoff
+        print(
+            "  angle/area trade-off (lambda: mean |log2 area ratio|, mean sigma1/sigma2): "
+            + ", ".join(f"{a:g}: {b:.3f}, {g:.3f}" for a, b, g in zip(c.lam, c.area_error, c.angle_error))
+            + f" ({'monotone' if c.monotone else 'NOT monotone'})"
+        )
+    if rep.antra:
+        print(
+            "  antrum share (map / 3D, "
+            + "/".join(f"{r:g}" for r in rep.antra[0].radius_mm)
+            + " mm): "
+            + ", ".join(f"{a.name} " + "/".join(f"{x:.2f}" for x in a.ratio) for a in rep.antra)
+        )
     for n in rep.notes:
         print(f"  note: {n}")
     print(f"wrote {out}/ ({', '.join(sorted(Path(p).name for p in files.values()))})")

@@ -33,12 +33,14 @@ from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.metrics import distortion as dist
 from cardiac_unfold.metrics import regions as reg
 from cardiac_unfold.metrics import textures as tex
+from cardiac_unfold.metrics.antrum import antrum_shares
 from cardiac_unfold.metrics.geodesic import (
     DistanceComparison,
     HeatGeodesics,
     Landmarks,
     compare_distances,
 )
+from cardiac_unfold.metrics.tradeoff import tradeoff_curve
 
 
 def unfold_uv(mesh: Mesh, uv_array: str = "uv") -> np.ndarray:
@@ -73,6 +75,11 @@ class MetricsReport:
     frame : AtrialFrame or None
     regions : tuple of RegionStats or None
     rings : tuple of LesionRing or None
+    tradeoff : TradeOff or None
+        The angle/area curve over λ (``tradeoff=True``; :mod:`cardiac_unfold.metrics.tradeoff`).
+    antra : tuple of AntrumShare or None
+        Share ratio of the wall within 5, 10, 15 mm of each named ostium
+        (:mod:`cardiac_unfold.metrics.antrum`).
     landmarks : mapping of group name to DistanceComparison
         From ``--landmarks``.
     landmark_snap_mm : (k,) float64, mm
@@ -95,6 +102,8 @@ class MetricsReport:
     options: dict
     timings: dict
     textures: Mapping[str, np.ndarray] = field(repr=False, default_factory=dict)
+    antra: tuple | None = field(repr=False, default=None)
+    tradeoff: object | None = field(repr=False, default=None)
 
     def to_dict(self, *, arrays: bool = True) -> dict:
         """Every number, JSON-ready (lengths mm, areas mm², times s)."""
@@ -127,6 +136,13 @@ class MetricsReport:
                 "summary": reg.lesion_summary(self.rings),
                 "rings": [r.to_dict(arrays=arrays) for r in self.rings],
             }
+        if self.tradeoff is not None:
+            out["tradeoff"] = self.tradeoff.to_dict()
+        if self.antra is not None:
+            out["antrum_share"] = {
+                "definition": "wall within R mm (geodesic) of each ostium: map share / 3D share",
+                "veins": {a.name: a.to_dict() for a in self.antra},
+            }
         if self.landmarks:
             out["landmarks"] = {
                 "snap_distance_mm": summary_stats(self.landmark_snap_mm),
@@ -155,6 +171,7 @@ def metrics_report(
     region_landmarks: int = 8,
     method: str = "heat",
     texture_period_mm: float | None = None,
+    tradeoff: bool = False,
 ) -> MetricsReport:
     """Measure how faithful an LA unfold is.
 
@@ -177,6 +194,9 @@ def metrics_report(
         Geodesics between landmarks (rings always use the heat method).
     texture_period_mm : float, mm, optional
         Period of the textures (default: ~10 periods across the surface).
+    tradeoff : bool
+        Also unfold the surface again at λ = 1, 0.75, 0.5, 0.25, 0 and measure the angle/area
+        trade-off (:func:`cardiac_unfold.metrics.tradeoff.tradeoff_curve`).
 
     Returns
     -------
@@ -229,6 +249,20 @@ def metrics_report(
             V, F, uv, openings, ring_mm=ring_mm, n_points=ring_points, geodesics=hg
         )
         timings["lesion_rings"] = time.perf_counter() - t
+    named = [o for o in openings.holes if o.name]
+    antra = None
+    if named:
+        t = time.perf_counter()
+        hg = hg or HeatGeodesics(V, F)
+        antra = antrum_shares(
+            V, F, uv, [o.vertices for o in named], [o.name for o in named], geodesics=hg
+        )
+        timings["antrum_share"] = time.perf_counter() - t
+    curve = None
+    if tradeoff:
+        t = time.perf_counter()
+        curve = tradeoff_curve(mesh.replace(point_data={}))
+        timings["tradeoff"] = time.perf_counter() - t
     t = time.perf_counter()
     groups: dict[str, DistanceComparison] = {}
     snap = np.zeros(0)
@@ -276,6 +310,8 @@ def metrics_report(
         frame=frame,
         regions=regions,
         rings=rings,
+        antra=antra,
+        tradeoff=curve,
         landmarks=groups,
         landmark_snap_mm=snap,
         notes=tuple(notes),
@@ -550,6 +586,30 @@ def html_page(rep: MetricsReport, figs: Mapping[str, Path], *, title: str, files
         parts.append("</table>")
         if "lesion_rings" in figs:
             parts.append(f"<img src='{figs['lesion_rings'].name}' alt='lesion rings'>")
+    if rep.tradeoff is not None:
+        c = rep.tradeoff
+        parts.append(
+            "<h2>Angle/area trade-off over λ (default method, unfolded again)</h2><table>"
+            "<tr><th>λ</th><th>mean |log2 A2D/A3D|</th><th>mean σ1/σ2</th><th>flipped</th></tr>"
+            + "".join(
+                f"<tr><td>{lam:g}</td><td>{_fmt(a)}</td><td>{_fmt(g)}</td><td>{int(f)}</td></tr>"
+                for lam, a, g, f in zip(c.lam, c.area_error, c.angle_error, c.n_flipped)
+            )
+            + f"</table><p>monotone: {'yes' if c.monotone else 'no'}</p>"
+        )
+    if rep.antra:
+        radii = rep.antra[0].radius_mm
+        parts.append(
+            "<h2>Antrum share (map share / 3D share of the wall within R mm of each ostium;"
+            " 1 = the antrum gets its area)</h2><table><tr><th>ostium</th>"
+            + "".join(f"<th>{r:g} mm</th>" for r in radii)
+            + "</tr>"
+        )
+        for a in rep.antra:
+            parts.append(
+                f"<tr><td>{e(a.name)}</td>" + "".join(f"<td>{_fmt(x)}</td>" for x in a.ratio) + "</tr>"
+            )
+        parts.append("</table>")
     if rep.landmarks:
         parts.append(
             "<h2>Landmarks</h2><table><tr><th>group</th><th>n</th><th>R</th>"

@@ -3,7 +3,8 @@ boundary and its holes outlined and named, axes in millimetres.
 
 * :func:`draw_map` — the one map-drawing implementation, into a given matplotlib axes (used by
   :func:`plot_map` and by every map panel of :mod:`cardiac_unfold.render.metrics_plots`);
-* :func:`plot_map` — a single map with its colour bar and marked points, written as a PNG.
+* :func:`plot_map` — a single map with its colour bar and marked points, written as a PNG;
+* :func:`compare_maps` — several maps of one atrium side by side, coloured by the area ratio.
 """
 
 from __future__ import annotations
@@ -218,6 +219,53 @@ def plot_map(
     if title:
         ax.set_title(title)
 
+    from cardiac_unfold.render import save_figure
+
+    return save_figure(fig, path, dpi=dpi)
+
+
+def compare_maps(panels, path, *, title: str = "", max_factor: float = 8.0, dpi: int = 150) -> Path:
+    """Several maps of the same surface side by side, coloured by log2 of the area ratio.
+
+    Parameters
+    ----------
+    panels : sequence of (str, LAUnfold-like, list of str or None)
+        Title, an object with ``V``, ``F``, ``uv`` (mm), ``rim`` and ``holes`` (each with
+        ``vertices``), and the holes' names.
+    path : str or Path
+        Output ``.png``.
+    max_factor : float
+        The colour scale spans 1/max_factor … max_factor (2D area / 3D area of each triangle,
+        normalised so that the total areas match; 1 = white).
+    """
+    plt = require("matplotlib.pyplot", "render", "drawing a map")
+    from cardiac_unfold.mesh.geometry import face_areas
+
+    lim = float(np.log2(max_factor))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels) + 1.0, 5.4),
+                             constrained_layout=True, squeeze=False)
+    pc = None
+    for ax, (name, res, names) in zip(axes[0], panels):
+        a3 = face_areas(res.V, res.F)
+        a2 = np.abs(face_areas(res.uv, res.F))
+        r = (a2 / a2.sum()) / np.where(a3 > 0, a3 / a3.sum(), np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lv = np.clip(np.log2(r), -lim, lim)
+        lv = np.where(np.isfinite(lv), lv, -lim)
+        within = float(a3[(r >= 0.8) & (r <= 1.25)].sum() / a3.sum())
+        loops = [res.rim, *[h.vertices for h in res.holes]]
+        pc = draw_map(ax, res.uv, res.F, values=lv, cmap="RdBu_r", vmin=-lim, vmax=lim,
+                      loops=loops, loop_names=["", *[n or "" for n in (names or [])]],
+                      loop_width=1.0, label_size=10)
+        ax.set_title(f"{name}\n{within:.0%} of the wall within area ratio [0.8, 1.25]",
+                     fontsize=10)
+    if pc is not None:
+        ticks = np.arange(-lim, lim + 1)
+        cb = fig.colorbar(pc, ax=axes[0].tolist(), shrink=0.8, ticks=ticks)
+        cb.ax.set_yticklabels([f"{2.0 ** t:g}" for t in ticks])
+        cb.set_label("2D area / 3D area (per triangle)")
+    if title:
+        fig.suptitle(title)
     from cardiac_unfold.render import save_figure
 
     return save_figure(fig, path, dpi=dpi)
