@@ -155,17 +155,25 @@ def stage_la(out: Path, summary: dict) -> None:
             "catheter_tips": {"n": int(len(tips)), "distance_mm_max": float(dmm.max()),
                               "round_trip_error_mm": round_trip},
         }
-    # the same atrium in three maps (the paper's method, the trade-off, the area-faithful map),
-    # coloured by the area ratio, with a 3D→2D→3D round trip on each
+    # the same atrium in three maps (the paper's method, the area-faithful map, the template),
+    # coloured by the area ratio, with a 3D→2D→3D round trip on each. The phantom's LAA is
+    # superior, unlike the real atria the template is drawn from: its veins go on the template
+    # and its LAA moves with the wall.
     from cardiac_unfold.render.maps import compare_maps
+    from cardiac_unfold.unfold.template import TEMPLATE, unfold_la_template
 
     panels, three = [], {}
-    for key, title, kw in (
-        ("desbrun_0.5", "Karim 2014 (--method desbrun, λ = 0.5)", {"method": "desbrun", "lam": 0.5}),
-        ("harmonic_0.5", "trade-off (λ = 0.5)", {"lam": 0.5}),
-        ("harmonic_0", "area-faithful (λ = 0)", {"lam": 0.0}),
+    for key, title in (
+        ("desbrun_0.5", "Karim 2014 (--method desbrun, λ = 0.5)"),
+        ("area", "area-faithful (λ = 0)"),
+        ("template", "template (--layout template, veins)"),
     ):
-        res, _ = unfold_la_standard(mesh, **kw)
+        if key == "template":
+            veins = {k: v for k, v in TEMPLATE.items() if k != "LAA"}
+            res, _ = unfold_la_template(mesh, template=veins)
+        else:
+            kw = {"method": "desbrun", "lam": 0.5} if key == "desbrun_0.5" else {"lam": 0.0}
+            res, _ = unfold_la_standard(mesh, **kw)
         umap = UnfoldMap(res.V, res.F, res.uv)
         uv, _, _ = umap.to_uv(res.V[tips_idx])
         back, _ = umap.to_xyz(uv)

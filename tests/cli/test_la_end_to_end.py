@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -160,3 +161,27 @@ def test_closed_phantom_prints_a_working_la_command(tmp_path, capsys):
     argv = line.split("cardiac-unfold ", 1)[1].replace("OUT.vtp", str(tmp_path / "u.vtp")).split()
     assert main(argv) == 0, capsys.readouterr().err
     assert len(inspect_mesh(read_mesh(tmp_path / "u.vtp")).loops) == 6
+
+
+def test_b002_on_the_template(shared_data, tmp_path, capsys):
+    # the closed LASC b002 surface opened by its labels and flattened onto the template in one
+    # command: holes at the template centres (< 1 mm), no folds, the report in the sidecar
+    mesh = shared_data(f"{B002}/gt_noclip_mesh.vtp")
+    mv = shared_data(f"{B002}/mitralplane.csv")
+    out, js = tmp_path / "b002_t.vtp", tmp_path / "b002_t.json"
+    args = ["la", str(mesh), "--labels", "--mv-plane", str(mv), "--layout", "template"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # b002 is in a mirrored frame: a warning line says so
+        rc = main([*args, "-o", str(out), "--json", str(js)])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    assert "mirrored" in cap.err
+    text = cap.out
+    assert "template: " in text and "template layout: veins in their quadrants: yes" in text
+    d = json.loads(js.read_text())
+    assert d["n_flipped"] == 0
+    holes = d["layout"]["template"]["holes"]
+    assert sorted(h["name"] for h in holes) == ["LAA", "LIPV", "LSPV", "RIPV", "RSPV"]
+    assert max(h["centre_error_mm"] for h in holes) < 1.0
+    assert main([*args, "-o", str(out), "--lambda", "0.5"]) == 2  # the template chooses λ
+    assert "chooses --lambda itself" in capsys.readouterr().err

@@ -140,10 +140,12 @@ def add_parser(sub):
     )
     p.add_argument(
         "--layout",
-        choices=("standard",),
+        choices=("standard", "template"),
         default=None,
         help="standard: start and orientation chosen from the named ostia so every case comes"
-        " out the same way (left veins left, superior veins up; docs/la_unfold.md)",
+        " out the same way (left veins left, superior veins up; docs/la_unfold.md); template:"
+        " as standard, area-faithful, with the four veins and the LAA on fixed circles of the"
+        " square (unfold/template.py)",
     )
     p.add_argument(
         "--png",
@@ -222,7 +224,16 @@ def run(args) -> int:
         solver=args.solver,
     )
     layout = None
-    if args.layout == "standard":
+    if args.layout == "template":
+        from cardiac_unfold.unfold.template import unfold_la_template
+
+        if start is not None:
+            from cardiac_unfold.errors import OptionError
+
+            raise OptionError("--layout template chooses the start itself; drop --start")
+        with stage(f"unfolding {mesh.n_vertices:,} vertices onto the template"):
+            res, layout = unfold_la_template(mesh, **kw)
+    elif args.layout == "standard":
         if start is not None:
             from cardiac_unfold.errors import OptionError
 
@@ -276,7 +287,7 @@ def run(args) -> int:
                 loops=[res.rim, *[h.vertices for h in res.holes]],
                 loop_names=["", *[n or "" for n in names]],
                 title=f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
-                f" {args.view} view{', standard layout' if layout else ''}"
+                f" {args.view} view{(', ' + args.layout + ' layout') if layout else ''}"
                 f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})",
                 colorbar_label=args.color or "",
             )
@@ -297,9 +308,18 @@ def run(args) -> int:
         f"wrote {out}: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} triangles, {size},"
         f" {len(res.holes)} holes ({holes}), {res.n_flipped} flipped"
     )
+    if layout is not None and hasattr(layout, "holes"):
+        print(
+            "  template: "
+            + ", ".join(
+                f"{h.name} moved {h.moved_mm:.1f} mm, x{h.resized:.2f}"
+                + ("" if h.circular else " (own shape)")
+                for h in layout.holes
+            )
+        )
     if layout is not None:
         print(
-            f"  standard layout: veins in their quadrants: {'yes' if layout.quadrants_ok else 'NO'},"
+            f"  {args.layout} layout: veins in their quadrants: {'yes' if layout.quadrants_ok else 'NO'},"
             f" residual rotation {layout.rotation_residual_deg:.1f} deg, {layout.n_unfolds} unfolds"
         )
     if sys.stderr.isatty():

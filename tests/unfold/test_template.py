@@ -1,0 +1,125 @@
+"""Template layout: holes on their fixed circles, no folds, antra keep their area share."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from cardiac_unfold import phantoms
+from cardiac_unfold.errors import LandmarkError, OptionError
+from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh
+from cardiac_unfold.metrics.antrum import antrum_shares
+from cardiac_unfold.prepare.cut import Plane, open_la
+from cardiac_unfold.unfold import template as tpl
+from cardiac_unfold.unfold.layout import hole_names
+from cardiac_unfold.unfold.template import TEMPLATE, unfold_la_template
+
+PVS = ("LSPV", "LIPV", "RSPV", "RIPV")
+
+
+@pytest.fixture(scope="module")
+def opened():
+    ph = phantoms.la(closed=True, edge_mm=2.0)
+    return open_la(ph.mesh, labels=True, mv_plane=Plane(ph.mv.center, ph.mv.normal)).mesh
+
+
+def _check(res, lay, view="epi"):
+    """The done-when of issue 11 on one map; returns the 10-mm antrum share ratios."""
+    assert res.n_flipped == 0
+    names = hole_names(res)
+    loops = {n: h.vertices for h, n in zip(res.holes, names) if n in TEMPLATE}
+    for h in lay.holes:
+        (cu, cv), r = lay.template[h.name]
+        c = np.array([1 - cu if view == "endo" else cu, cv]) * res.scale
+        # the template centre, in mm of the final map (scale: its side), within 1 mm
+        np.testing.assert_allclose(h.centre_uv_mm, c, atol=1e-9)
+        assert h.centre_error_mm < 1.0
+        d = np.linalg.norm(res.uv[loops[h.name]] - c, axis=1)
+        if h.circular:  # on the circle, to rounding
+            np.testing.assert_allclose(d, r * res.scale, rtol=1e-9)
+        else:  # its own shape, scaled to the template's area: around the centre
+            assert d.max() < 4 * r * res.scale
+    veins = [(loops[n], n) for n in PVS]
+    shares = antrum_shares(res.V, res.F, res.uv, *zip(*veins), radii_mm=[10.0])
+    return {s.name: float(s.ratio[0]) for s in shares}
+
+
+#: the phantom's appendage is superior (above the left veins), the real atria's is below them
+#: (where TEMPLATE has it): the phantom is checked on the veins only, its LAA moving with the wall
+PHANTOM_TEMPLATE = {k: v for k, v in TEMPLATE.items() if k != "LAA"}
+
+
+@pytest.mark.parametrize("view", ["epi", "endo"])
+def test_phantom_on_the_template(opened, view):
+    res, lay = unfold_la_template(opened, view=view, template=PHANTOM_TEMPLATE)
+    shares = _check(res, lay, view)
+    assert min(shares.values()) >= 0.5, shares
+    assert {h.name for h in lay.holes} == set(PVS)
+    # the wall keeps its total area in mm² (uv scaled to the 3D area)
+    from cardiac_unfold.mesh import geometry
+
+    assert np.abs(geometry.face_areas(res.uv, res.F)).sum() == pytest.approx(
+        geometry.surface_area(res.V, res.F), rel=1e-9
+    )
+    d = lay.to_dict()
+    assert len(d["template"]["holes"]) == 4 and d["quadrants_ok"]
+
+
+@pytest.mark.parametrize(("c1", "s"), [((0.36, 0.34), 0.6), ((0.4, 0.3), 0.5), ((0.35, 0.35), 0.7)])
+def test_hole_flow_moves_a_disc_exactly_and_keeps_the_border(c1, s):
+    # one hole (a 24-gon of radius 0.1 at (0.3, 0.3)) carried by moves like the real atria's (up
+    # to 1 radius, shrunk to 0.5-0.7): nodes inside the hole take the similarity exactly, the
+    # border does not move, and no grid cell inverts. (Moves of several radii can invert a cell
+    # at the hole's trailing edge: the unfold repairs such folds, and reports any left.)
+    t = 2 * np.pi * np.arange(24) / 24
+    poly = np.c_[0.3 + 0.1 * np.cos(t), 0.3 + 0.1 * np.sin(t)]
+    disp = tpl.hole_flow([poly], [(np.array([0.3, 0.3]), np.array(c1), s)])
+    n = tpl.FLOW_GRID
+    x = np.linspace(0, 1, n + 1)
+    G = np.stack(np.meshgrid(x, x, indexing="ij"), -1)
+    X = G + disp
+    inner = np.linalg.norm(G - 0.3, axis=-1) < 0.09
+    # composed similarities of the steps: exact to rounding
+    np.testing.assert_allclose(X[inner], np.array(c1) + s * (G[inner] - 0.3), atol=1e-9)
+    border = np.zeros(G.shape[:2], bool)
+    border[[0, -1], :] = True
+    border[:, [0, -1]] = True
+    np.testing.assert_array_equal(disp[border], 0.0)
+    e1, e2 = X[1:, :-1] - X[:-1, :-1], X[:-1, 1:] - X[:-1, :-1]
+    assert (e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]).min() > 0
+
+
+def test_errors(opened):
+    with pytest.raises(OptionError, match="square only"):
+        unfold_la_template(opened, boundary="disc")
+    with pytest.raises(OptionError, match="chooses --start itself"):
+        unfold_la_template(opened, start_xyz=opened.V[0])
+    with pytest.raises(OptionError, match="chooses --lambda itself"):
+        unfold_la_template(opened, lam=0.5)
+    anon = Mesh(opened.V, opened.F)  # no names
+    with pytest.raises(LandmarkError, match="needs the four pulmonary veins"):
+        unfold_la_template(anon)
+
+
+NAMED_REAL = ["b002", "nunez", "sum"]
+
+
+@pytest.mark.parametrize("case", NAMED_REAL)
+def test_named_real_atria_on_the_template(shared_data, case):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "test_area_helpers", Path(__file__).with_name("test_area.py")
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    m = mod._real_atrium(shared_data, case)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CardiacUnfoldWarning)  # mirrored frames
+        res, lay = unfold_la_template(m)
+    shares = _check(res, lay)
+    # issue 11: every PV's 10-mm antrum keeps ≥ 50 % of its area share
+    assert min(shares.values()) >= 0.5, shares
