@@ -24,23 +24,26 @@ def _unit_square(n: int = 41):
     return P, F
 
 
-def test_concentric_map_round_trip_and_equal_area():
+def test_disc_square_maps_round_trip_and_area_factor():
     rng = np.random.default_rng(0)
-    q = rng.uniform(0, 1, (2000, 2))
+    q = rng.uniform(0.02, 0.98, (2000, 2))
     np.testing.assert_allclose(area.disc_to_square(area.square_to_disc(q)), q, atol=1e-12)
     # the start (angle 0 of the disc) goes to the corner (1, 1); the circle to the border
-    np.testing.assert_allclose(area.disc_to_square(np.array([[1.0, 0.0]])), [[1.0, 1.0]], atol=1e-15)
+    np.testing.assert_allclose(area.disc_to_square(np.array([[1.0, 0.0]])), [[1.0, 1.0]], atol=1e-7)
     t = rng.uniform(0, 2 * np.pi, 50)
     b = area.disc_to_square(np.c_[np.cos(t), np.sin(t)])
-    assert np.allclose(np.minimum(np.abs(b - 0), np.abs(b - 1)).min(axis=1), 0, atol=1e-12)
-    # equal area: a fine grid of the square has the same area share in the disc, triangle by
-    # triangle (ratio π/4 ÷ 1 after normalising); off the seams the map is smooth, so the
-    # piecewise-linear areas agree to O(h) = 1/80 in relative terms
+    assert np.allclose(np.minimum(b, 1 - b).min(axis=1), 0, atol=1e-7)
+    # the area factor: disc area of fine grid triangles / their square area, O(h) = 1/80 inside;
+    # the map is singular at the corners
     P, F = _unit_square(81)
     a_sq = np.abs(geometry.face_areas(P, F))
     a_d = np.abs(geometry.face_areas(area.square_to_disc(P), F))
-    r = (a_d / a_d.sum()) / (a_sq / a_sq.sum())
-    assert np.median(np.abs(r - 1)) < 0.01 and np.quantile(np.abs(r - 1), 0.95) < 0.05
+    c = P[F].mean(axis=1)
+    away = np.minimum(c, 1 - c).min(axis=1) > 0.1  # not within 0.1 of the border (J varies fast there)
+    J = area.square_to_disc_jacobian(c)
+    np.testing.assert_allclose((a_d / a_sq)[away], J[away], rtol=0.02)
+    # total: the disc has area π
+    assert a_d.sum() == pytest.approx(np.pi, rel=1e-3)
 
 
 def test_two_regions_end_with_their_target_areas():

@@ -123,3 +123,23 @@ def test_named_real_atria_on_the_template(shared_data, case):
     shares = _check(res, lay)
     # issue 11: every PV's 10-mm antrum keeps ≥ 50 % of its area share
     assert min(shares.values()) >= 0.5, shares
+
+
+@pytest.mark.parametrize("kind", ["harmonic", "area", "template"])
+def test_locate_round_trips_on_all_three_maps(opened, kind):
+    # surface point → map → surface returns the point on each map (the maps are fold-free and
+    # linear per triangle, so only rounding remains: < 1e-6 mm on a ~70 mm atrium)
+    from cardiac_unfold.mapping.locate import UnfoldMap
+    from cardiac_unfold.unfold.la import unfold_la
+
+    if kind == "template":
+        res, _ = unfold_la_template(opened, template=PHANTOM_TEMPLATE)
+    else:
+        res = unfold_la(opened, lam=1.0 if kind == "harmonic" else 0.0)
+    assert res.n_flipped == 0
+    rng = np.random.default_rng(11)
+    f = rng.integers(0, res.F.shape[0], 2000)
+    S = np.einsum("kj,kjd->kd", rng.dirichlet([1, 1, 1], 2000), res.V[res.F[f]])
+    um = UnfoldMap(res.V, res.F, res.uv)
+    back = um.to_xyz(um.to_uv(S).uv)
+    assert np.linalg.norm(back.xyz - S, axis=1).max() < 1e-6

@@ -21,21 +21,28 @@ HELP = """\
 Flatten an LA surface opened at the mitral valve (MV) onto a square or a disc (Karim et al. 2014):
 the MV rim (the longest boundary loop) is spread over the 2D boundary by arc length and the
 surface is mapped inside it. --lambda trades angles for areas: 1 = the angle-faithful discrete
-harmonic map (intrinsic Delaunay weights, no folds), 0 = the area-faithful map (a density-
-equalizing flow from it; the rim slides along the border), in between a measured trade-off.
---method desbrun is the paper's exact method (lambda * Dirichlet + (1 - lambda) * Desbrun's chi
-energy). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays a hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
+harmonic map (cotangent weights, folds repaired locally), 0 = the area-faithful map (a density-
+equalizing flow from it; the rim slides along the border; square only), in between a measured
+trade-off. --method desbrun is the paper's exact method (lambda * Dirichlet + (1 - lambda) *
+Desbrun's chi energy). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays
+a hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
 'source_id' and every input array; its cells are the real triangles only.
 
 examples:
   cardiac-unfold phantom la_open -o la.vtp
   cardiac-unfold la la.vtp -o la_unfold.vtp --flat la_flat.vtp --json la_unfold.json
+  cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003_area.vtp \\
+      --lambda 0    # area-faithful: every region keeps its share of the area
   cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003_unfold.vtp \\
-      --boundary disc --lambda 0.5 --start=216,180,68
+      --boundary disc --method desbrun --lambda 0.5 --start=216,180,68
   # a closed LA opened on the fly (labels + LASC's MV plane), in the standard layout, with a figure
   cardiac-unfold la ../shared/data/lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp \\
       --labels --mv-plane ../shared/data/lasc2013_b002/data/mri/testing/b002/mitralplane.csv \\
       --layout standard -o b002_unfold.vtp --png b002_unfold.png
+  # the same on the template: veins and LAA on fixed circles of the square (area-faithful map)
+  cardiac-unfold la ../shared/data/lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp \\
+      --labels --mv-plane ../shared/data/lasc2013_b002/data/mri/testing/b002/mitralplane.csv \\
+      --layout template -o b002_template.vtp --png b002_template.png
 
 Defaults: --boundary square, --lambda 1.0 (angle-faithful, and the fastest), --method harmonic,
 --view epi (as seen from outside; the map is mirrored if the faces point
@@ -84,7 +91,8 @@ def add_parser(sub):
         "--method",
         choices=METHODS,
         default="harmonic",
-        help="harmonic (default): intrinsic-Delaunay harmonic map + area flow for lambda < 1;"
+        help="harmonic (default): cotangent harmonic map with local fold repair, area flow for"
+        " lambda < 1;"
         " desbrun: the paper's lambda mix of cotangent and chi weights; mvc: mean-value weights;"
         " tutte: uniform weights",
     )

@@ -29,11 +29,14 @@ ratio of every triangle is ``λ`` times the harmonic map's: a monotone trade-off
 and areas (measured, ``docs/la_unfold.md``).
 
 **Disc** (library only, not used by :func:`~cardiac_unfold.unfold.la.unfold_la`): the disc is
-mapped onto the square by Shirley & Chiu's concentric map, which preserves area, turned so that
-the start (angle 0) lands on a corner; the flow runs in the square and the result is mapped back.
-Measured on the real atria it leaves 2–24 folded triangles: the concentric map has a kink along
-the square's diagonals and opens the corners' 90° to 180°, which folds triangles straddling the
-diagonals near the corners. ``unfold_la`` therefore offers λ < 1 on the square only.
+mapped onto the square by the elliptical grid mapping (smooth inside, singular only at the
+corners), turned so that the start (angle 0) lands on a corner; the flow runs in the square
+towards targets divided by that map's area factor, and the result is mapped back. Measured on the
+12 real atria at λ = 0: 93.7–99.3 % of the wall within [0.8, 1.25], but 1–24 folded triangles on
+6 of them, made when mapping back: the area-faithful map's long thin triangles around the veins
+(aspect up to ~1:40) fold under even the smooth map's small non-linearity, and the local repair
+does not remove them. (Shirley & Chiu's equal-area concentric map, tried first, folds all 12:
+it has a kink along the diagonals.) ``unfold_la`` therefore offers λ < 1 on the square only.
 
 The flow of a smooth velocity field is a diffeomorphism; the mesh's straight edges follow it
 closely where triangles are small against the grid. Folds are counted afterwards and repaired
@@ -47,8 +50,8 @@ References
    projections. PNAS 115(10):E2156-E2164, 2018.
 .. [3] Choi GPT, Rycroft CH. Density-equalizing maps for simply connected open surfaces. SIAM J
    Imaging Sci 11(2):1134-1178, 2018.
-.. [4] Shirley P, Chiu K. A low distortion map between disk and square. J Graphics Tools
-   2(3):45-52, 1997.
+.. [4] Fong C. Analytical methods for squaring the disc. arXiv:1509.06344, 2015 (elliptical
+   grid mapping).
 """
 
 from __future__ import annotations
@@ -82,40 +85,37 @@ _R2 = (0.7548776662466927, 0.5698402909980532)  # the R2 low-discrepancy sequenc
 
 
 # ---------------------------------------------------------------------------------------------
-# disc <-> square, equal-area
+# disc <-> square
+_C45, _S45 = np.cos(np.pi / 4), np.sin(np.pi / 4)
+
+
 def disc_to_square(p: np.ndarray) -> np.ndarray:
-    """Unit disc → unit square [0, 1]², area-preserving up to the factor 4/π (Shirley & Chiu
-    1997), turned so that angle 0 of the disc goes to the corner (1, 1)."""
-    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
-    x = c * p[:, 0] - s * p[:, 1]
-    y = s * p[:, 0] + c * p[:, 1]
-    r = np.hypot(x, y)
-    a = np.empty_like(r)
-    b = np.empty_like(r)
-    m = np.abs(x) >= np.abs(y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a[m] = np.sign(x[m]) * r[m]
-        b[m] = a[m] * (4 / np.pi) * np.arctan(np.where(x[m] != 0, y[m] / x[m], 0.0))
-        b[~m] = np.sign(y[~m]) * r[~m]
-        a[~m] = b[~m] * (4 / np.pi) * np.arctan(np.where(y[~m] != 0, x[~m] / y[~m], 0.0))
-    return np.c_[(a + 1) / 2, (b + 1) / 2]
+    """Unit disc → unit square [0, 1]² by the elliptical grid mapping (Fong 2015: smooth inside,
+    singular only at the four corners), turned so that angle 0 of the disc goes to the corner
+    (1, 1)."""
+    u = _C45 * p[:, 0] - _S45 * p[:, 1]
+    v = _S45 * p[:, 0] + _C45 * p[:, 1]
+    a, b = u * u - v * v, 2.0 * np.sqrt(2.0)
+    x = 0.5 * np.sqrt(np.maximum(2 + a + b * u, 0)) - 0.5 * np.sqrt(np.maximum(2 + a - b * u, 0))
+    y = 0.5 * np.sqrt(np.maximum(2 - a + b * v, 0)) - 0.5 * np.sqrt(np.maximum(2 - a - b * v, 0))
+    return np.c_[(np.clip(x, -1, 1) + 1) / 2, (np.clip(y, -1, 1) + 1) / 2]
 
 
 def square_to_disc(q: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`disc_to_square`."""
-    a = 2 * q[:, 0] - 1
-    b = 2 * q[:, 1] - 1
-    m = np.abs(a) >= np.abs(b)
-    r = np.where(m, a, b)
+    """Inverse of :func:`disc_to_square`: u = x √(1 − y²/2), v = y √(1 − x²/2), turned back."""
+    x, y = 2 * q[:, 0] - 1, 2 * q[:, 1] - 1
+    u = x * np.sqrt(1 - y * y / 2)
+    v = y * np.sqrt(1 - x * x / 2)
+    return np.c_[_C45 * u + _S45 * v, -_S45 * u + _C45 * v]
+
+
+def square_to_disc_jacobian(q: np.ndarray) -> np.ndarray:
+    """Area factor (disc area per unit-square area) of :func:`square_to_disc` at points ``q``."""
+    x, y = 2 * q[:, 0] - 1, 2 * q[:, 1] - 1
+    a, b = np.sqrt(1 - y * y / 2), np.sqrt(1 - x * x / 2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        phi = np.where(
-            m,
-            np.pi / 4 * np.where(a != 0, b / a, 0.0),
-            np.pi / 2 - np.pi / 4 * np.where(b != 0, a / b, 0.0),
-        )
-    x, y = r * np.cos(phi), r * np.sin(phi)
-    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
-    return np.c_[c * x + s * y, -s * x + c * y]
+        det = a * b - (x * y) ** 2 / (4 * a * b)
+    return 4.0 * np.maximum(det, 0.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -335,10 +335,21 @@ def equalize(
     target = np.asarray(target_area, dtype=np.float64)
     if target.shape != (F.shape[0],) or not (np.isfinite(target).all() and (target > 0).all()):
         raise OptionError("target_area must hold one finite positive area per triangle")
-    q = np.clip(disc_to_square(uv) if boundary == "disc" else uv, 0.0, 1.0)
-    a0 = np.abs(geometry.face_areas(q, F))
-    tgt = target ** (1.0 - lam) * np.maximum(a0, 1e-300) ** lam if lam > 0 else target.copy()
-    tgt *= a0.sum() / tgt.sum()  # the targets share the area the map covers
+    disc = boundary == "disc"
+    q = np.clip(disc_to_square(uv) if disc else uv, 0.0, 1.0)
+    a0 = np.abs(geometry.face_areas(uv, F))  # in the domain itself (square or disc)
+    tgt_dom = target ** (1.0 - lam) * np.maximum(a0, 1e-300) ** lam if lam > 0 else target.copy()
+    tgt_dom *= a0.sum() / tgt_dom.sum()  # the targets share the area the map covers
+
+    def square_targets(q):
+        # disc: a triangle's target in the square is its disc target over the map's area factor
+        if not disc:
+            return tgt_dom
+        J = square_to_disc_jacobian(q[F].mean(axis=1))
+        t = tgt_dom / np.maximum(J, 1e-6 * J.max())
+        return t * np.abs(geometry.face_areas(q, F)).sum() / t.sum()
+
+    tgt = square_targets(q)
     held = np.asarray(fixed if fixed is not None else [], dtype=np.int64)
     counted = F.shape[0] if n_counted is None else int(n_counted)
     passes = steps = repaired = 0
@@ -356,6 +367,7 @@ def equalize(
         steps += s
         q, repaired = rep.uv, repaired + rep.n_folded_before
         passes += 1
+        tgt = square_targets(q)
         within = _fraction_within(q, F, tgt)
         if rep.n_folded_after == 0 and within > best[0]:
             best = (within, q, passes)
@@ -371,4 +383,12 @@ def equalize(
     return AreaFlow(out, passes, steps, within, repaired, n_left, grid, reverted)
 
 
-__all__ = ["equalize", "AreaFlow", "disc_to_square", "square_to_disc", "rasterize", "flow_grid"]
+__all__ = [
+    "equalize",
+    "AreaFlow",
+    "disc_to_square",
+    "square_to_disc",
+    "square_to_disc_jacobian",
+    "rasterize",
+    "flow_grid",
+]

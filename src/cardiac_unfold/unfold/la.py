@@ -1,5 +1,12 @@
 """Flatten a left atrium opened at the mitral valve onto a square or a disc (Karim et al. 2014).
 
+Methods. The default, ``method="harmonic"``, makes λ the angle/area trade-off: λ = 1 is the
+discrete harmonic map with the rim fixed (cotangent weights and a local repair of the folds that
+negative weights cause, :mod:`cardiac_unfold.unfold.harmonic`; a harmonic map, not a conformal
+one, since the boundary is prescribed), λ = 0 the area-faithful map obtained from it by a
+density-equalizing flow in the square (:mod:`cardiac_unfold.unfold.area`), values between a
+measured monotone trade-off. ``method="desbrun"`` is the paper's method exactly, described next.
+
 The LA surface, cut at the mitral valve (MV) and open at the pulmonary-vein ostia and the LAA, is
 mapped one-to-one onto a fixed convex 2D boundary by minimising
 
@@ -43,8 +50,8 @@ Design choices (each also stated where it is implemented)
 * **Scale**: ``uv`` is multiplied by ``scale`` (mm per unit of the normalised domain) chosen so
   that the total 2D area of the real triangles (absolute values) equals their total 3D area.
 
-What λ does, measured
----------------------
+What λ does in ``method="desbrun"``, measured
+---------------------------------------------
 The χ-weights are "authalic" in Desbrun's discrete sense (their row is the gradient of the angle
 sum), not an area-preserving map: on a mesh of near-equilateral triangles of one size they are the
 cotangent weights divided by a constant edge length², so λ changes little. Standard deviation of

@@ -46,7 +46,8 @@ shrink, and a convex-combination solve with fixed holes has no one-to-one guaran
 3. **Circles.** Each loop is then put on its circle (each vertex at the angle of its 2D arc length
    from the vertex nearest angle 0, keeping the map's rotation and orientation) and the wall solved
    with the mean-value weights of the map of step 2 (positive, linear precision: the smallest
-   change that makes the holes round). If that folds (b002: 8 triangles, next to a crescent-shaped
+   change that makes the holes round; one factorization serves every choice of round holes, the
+   solution being linear in the held positions). If that folds (b002: 8 triangles, next to a crescent-shaped
    LAA), the holes near the folds keep their own shape, scaled to the template's area at the
    template's centre, and the report says which (``circular``).
 4. ``uv`` is scaled to the wall's 3D area again; how far each hole was moved (mm) and resized is
@@ -72,7 +73,7 @@ import scipy.sparse.linalg as sla
 
 from cardiac_unfold.errors import LandmarkError, OptionError
 from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh, geometry
-from cardiac_unfold.unfold import harmonic, weights
+from cardiac_unfold.unfold import harmonic, solvers, weights
 from cardiac_unfold.unfold.area import _bilinear
 
 #: name → ((u, v) centre, radius), unit square, epi view (module notes)
@@ -354,28 +355,45 @@ def unfold_la_template(mesh: Mesh, *, template=None, **unfold_kw):
     held = np.concatenate([free.rim, *loops])
     rep1 = harmonic.repair_folds(uvn, Fo, uv1, held, collapsed=False)
     uv1 = rep1.uv
-    # 3. circles, where they do not fold
+    # 3. circles, where they do not fold. The wall's solution is linear in the held positions:
+    # one factorization gives the solution with every hole in its own (scaled) shape and, for
+    # each hole, the change its circle makes; any choice of circular holes is then a sum.
     Lm = weights.laplacian(V.shape[0], F, weights.mean_value_weights(uv1, F))
+    is_held = np.zeros(V.shape[0], dtype=bool)
+    is_held[held] = True
+    free_v = np.flatnonzero(~is_held)
+    Lr = Lm[free_v]
+    base = uv1[held]
+    deltas = []
+    off = free.rim.size
+    for lp, k in zip(loops, names):
+        d = np.zeros_like(base)
+        d[off : off + lp.size] = _circle_positions(uv1, lp, centre[k], template[k][1]) - uv1[lp]
+        deltas.append(d)
+        off += lp.size
+    rhs = -(Lr[:, held] @ np.hstack([base, *deltas]))
+    sol = solvers.solve(Lr[:, free_v].tocsr(), rhs, solver=unfold_kw.get("solver", "auto")).X
+    sol = sol.reshape(free_v.size, 1 + len(names), 2)
+
+    def combine(circ):
+        uv = uv1.copy()
+        uv[free_v] = sol[:, 0] + sum(sol[:, 1 + i] for i, k in enumerate(names) if circ[k])
+        uv[held] = base + sum(d for d, k in zip(deltas, names) if circ[k])
+        return uv
+
     circular = dict.fromkeys(names, True)
-    uv2 = uv1
-    for _ in range(len(names) + 1):
-        target = [uv1[free.rim]] + [
-            _circle_positions(uv1, where[k], centre[k], template[k][1]) if circular[k]
-            else uv1[where[k]] for k in names
-        ]
-        uv2, _ = harmonic.solve_fixed(Lm, held, np.concatenate(target), symmetric=False,
-                                      solver=unfold_kw.get("solver", "auto"))
+    uv2 = combine(circular)
+    for _ in range(len(names)):
         bad = harmonic.folded(uv2, Fo)
-        if not bad.any() or not any(circular.values()):
+        if not bad.any():
             break
         # the circular holes nearest the folds keep their own (scaled) shape
         fc = uv2[F[bad]].mean(axis=1)
-        for k in names:
-            if circular[k] and (np.linalg.norm(fc - centre[k], axis=1)
-                                < 3 * template[k][1]).any():
-                circular[k] = False
-        if all(circular.values()):  # folds far from every hole: give up on circles
-            circular = dict.fromkeys(names, False)
+        near = [k for k in names if circular[k]
+                and (np.linalg.norm(fc - centre[k], axis=1) < 3 * template[k][1]).any()]
+        for k in near or names:  # folds far from every hole: give up on circles
+            circular[k] = False
+        uv2 = combine(circular)
     if harmonic.folded(uv2, Fo).any():
         uv2 = uv1
         circular = dict.fromkeys(names, False)
