@@ -165,9 +165,10 @@ def test_area_faithful_map_of_every_real_atrium(shared_data, case):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CardiacUnfoldWarning)
         res = unfold_la(m, lam=0.0)
+        default = unfold_la(m)  # and the default map (λ = 1) of the same atrium folds nowhere
     within, _ = _area_stats(res)
     assert within >= 0.9, within
-    assert res.n_flipped == 0
+    assert res.n_flipped == 0 and default.n_flipped == 0
 
 
 def test_lambda_trades_angles_for_areas_monotonically(shared_data):

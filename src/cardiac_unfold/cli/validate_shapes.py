@@ -54,7 +54,7 @@ def add_parser(sub):
         type=float,
         default=1.0,
         metavar="L",
-        help="unfold's conformal weight, 0..1 (default 1.0, as 'cardiac-unfold la')",
+        help="unfold's Dirichlet weight (Karim eq. 7), 0..1 (default 1.0: the harmonic map)",
     )
     p.add_argument(
         "--method", choices=METHODS, default="desbrun", help="unfold's weights (default desbrun)"

@@ -7,7 +7,7 @@ the default method (``method="harmonic"``).
 
 It is the mesh's cotangent-weight harmonic map followed by a **local repair**
 (:func:`repair_folds`): where obtuse triangles give negative cotangent weights the map can fold
-(the shape-cohort LAs of ``../shared/data/lsprior_la_shapes``: 6–14 folded triangles each, all
+(the shape-cohort LAs of ``../shared/data/lsprior_la_shapes``: 6–10 folded triangles each, all
 at "ears" of a hole, triangles with all three vertices on the hole's loop). The vertices of the
 folded triangles, grown by one ring per round, are solved again with Floater's mean-value
 weights (positive, linear precision) with everything else held. Measured on the 12 real atria in

@@ -12,7 +12,8 @@ mapped one-to-one onto a fixed convex 2D boundary by minimising
 
 .. math:: E = \\lambda E_A + (1 - \\lambda) E_\\chi
 
-(Karim et al. 2014, eq. 7): ``E_A`` the Dirichlet (conformal) energy with cotangent weights,
+(Karim et al. 2014, eq. 7): ``E_A`` the Dirichlet energy with cotangent weights (the paper calls
+it conformal; with the rim fixed its minimiser is a harmonic map, not a conformal one),
 ``E_χ`` Desbrun's authalic energy with χ-weights (Desbrun, Meyer & Alliez 2002). The MV rim is the
 fixed boundary, spread over the square or the circle by arc length; every other boundary loop is a
 hole, closed for the solve only by a fan to a virtual centre vertex and kept open in the output.
@@ -257,8 +258,8 @@ def _check_lam(lam) -> float:
         raise OptionError(f"lambda {lam!r} is not a number; expected 0 <= lambda <= 1") from exc
     if not (0.0 <= lam <= 1.0):
         raise OptionError(
-            f"lambda {lam:g} is out of range; expected 0 <= lambda <= 1 (1 = conformal,"
-            " 0 = authalic, in between a mix)"
+            f"lambda {lam:g} is out of range; expected 0 <= lambda <= 1 (1 = angle-faithful,"
+            " 0 = area-faithful, in between a trade-off)"
         )
     return lam
 
@@ -412,9 +413,11 @@ def parameterize(
     boundary_uv : (b, 2) float64
         Their 2D positions (any unit; the result has the same).
     lam : float, 0 ≤ lam ≤ 1
-        ``method="desbrun"`` only: weight of the conformal term; 1 − lam weighs the authalic
+        ``method="desbrun"`` only: weight of the Dirichlet term; 1 − lam weighs the authalic
         term (Karim et al. 2014, eq. 7); see the module notes on how the two are normalised.
-    method : {"desbrun", "mvc", "tutte"}
+    method : {"desbrun", "harmonic", "mvc", "tutte"}
+        ``"harmonic"`` (lam = 1 only): cotangent weights and the local fold repair of
+        :mod:`cardiac_unfold.unfold.harmonic`;
         ``"desbrun"``: cotangent/χ mix (linear precision for every lam); ``"mvc"``: Floater's
         mean-value weights (linear precision; one-to-one for a convex boundary); ``"tutte"``:
         uniform weights (one-to-one for a convex boundary, no linear precision).
