@@ -20,27 +20,37 @@ from cardiac_unfold.mesh import write_mesh
 HELP = """\
 Flatten an LA surface opened at the mitral valve (MV) onto a square or a disc (Karim et al. 2014):
 the MV rim (the longest boundary loop) is spread over the 2D boundary by arc length and the
-surface is mapped inside it by minimising  lambda * conformal + (1 - lambda) * authalic  energy
-(Desbrun et al. 2002). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays a
-hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
+surface is mapped inside it. --lambda trades angles for areas: 1 = the angle-faithful discrete
+harmonic map (cotangent weights, folds repaired locally), 0 = the area-faithful map (a density-
+equalizing flow from it; the rim slides along the border; square only), in between a measured
+trade-off. --method desbrun is the paper's exact method (lambda * Dirichlet + (1 - lambda) *
+Desbrun's chi energy). Every other boundary loop (pulmonary-vein ostia, appendage, defects) stays
+a hole. OUT is the same surface in 3D with the point array 'uv' (mm; total 2D area = 3D area),
 'source_id' and every input array; its cells are the real triangles only.
 
 examples:
   cardiac-unfold phantom la_open -o la.vtp
   cardiac-unfold la la.vtp -o la_unfold.vtp --flat la_flat.vtp --json la_unfold.json
+  cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003_area.vtp \\
+      --lambda 0    # area-faithful: every region keeps its share of the area
   cardiac-unfold la ../shared/data/vampy_lasc_b003/models/atrium/atrium.vtp -o b003_unfold.vtp \\
-      --boundary disc --lambda 0.5 --start=216,180,68
+      --boundary disc --method desbrun --lambda 0.5 --start=216,180,68
   # a closed LA opened on the fly (labels + LASC's MV plane), in the standard layout, with a figure
   cardiac-unfold la ../shared/data/lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp \\
       --labels --mv-plane ../shared/data/lasc2013_b002/data/mri/testing/b002/mitralplane.csv \\
       --layout standard -o b002_unfold.vtp --png b002_unfold.png
+  # the same on the template: veins and LAA on fixed circles of the square (area-faithful map)
+  cardiac-unfold la ../shared/data/lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp \\
+      --labels --mv-plane ../shared/data/lasc2013_b002/data/mri/testing/b002/mitralplane.csv \\
+      --layout template -o b002_template.vtp --png b002_template.png
 
-Defaults: --boundary square, --lambda 1.0 (conformal: angle preserving, and the fastest solve),
---method desbrun, --view epi (as seen from outside; the map is mirrored if the faces point
+Defaults: --boundary square, --lambda 1.0 (angle-faithful, and the fastest), --method harmonic,
+--view epi (as seen from outside; the map is mirrored if the faces point
 inward), start = the rim vertex towards which the chamber leans over the valve (from the rim
 centroid towards the surface's area centroid, within the rim plane). Coordinates starting with
 '-' need '=': --start=-10,2,3. A --start or --mv-near farther than 20 mm from the rim is an error.
-If triangles fold in 2D (a warning says so) use --method mvc, which never folds.
+The default map has no folded triangles on the real atria we test; --method desbrun can fold
+on obtuse triangles (a warning says so).
 """
 
 
@@ -73,14 +83,17 @@ def add_parser(sub):
         type=float,
         default=1.0,
         metavar="L",
-        help="0 <= L <= 1: weight of the conformal term; 1 - L weighs the authalic term"
-        " (default: 1.0, conformal)",
+        help="0 <= L <= 1: 1 = angle-faithful (harmonic), 0 = area-faithful, in between a"
+        " trade-off; --method desbrun: weight of the Dirichlet term, 1 - L of Desbrun's chi term"
+        " (default: 1.0)",
     )
     p.add_argument(
         "--method",
         choices=METHODS,
-        default="desbrun",
-        help="desbrun: the lambda mix (default); mvc: mean-value weights, never fold;"
+        default="harmonic",
+        help="harmonic (default): cotangent harmonic map with local fold repair, area flow for"
+        " lambda < 1;"
+        " desbrun: the paper's lambda mix of cotangent and chi weights; mvc: mean-value weights;"
         " tutte: uniform weights",
     )
     p.add_argument(
@@ -135,10 +148,12 @@ def add_parser(sub):
     )
     p.add_argument(
         "--layout",
-        choices=("standard",),
+        choices=("standard", "template"),
         default=None,
         help="standard: start and orientation chosen from the named ostia so every case comes"
-        " out the same way (left veins left, superior veins up; docs/la_unfold.md)",
+        " out the same way (left veins left, superior veins up; docs/la_unfold.md); template:"
+        " as standard, area-faithful, with the four veins and the LAA on fixed circles of the"
+        " square (unfold/template.py)",
     )
     p.add_argument(
         "--png",
@@ -258,7 +273,16 @@ def run(args) -> int:
         solver=args.solver,
     )
     layout = None
-    if args.layout == "standard":
+    if args.layout == "template":
+        from cardiac_unfold.unfold.template import unfold_la_template
+
+        if start is not None:
+            from cardiac_unfold.errors import OptionError
+
+            raise OptionError("--layout template chooses the start itself; drop --start")
+        with stage(f"unfolding {mesh.n_vertices:,} vertices onto the template"):
+            res, layout = unfold_la_template(mesh, mirrored_frame=args.mirrored_frame, **kw)
+    elif args.layout == "standard":
         if start is not None:
             from cardiac_unfold.errors import OptionError
 
@@ -314,7 +338,7 @@ def run(args) -> int:
         loop_names = ["", *[n or "" for n in names]]
         title = (
             f"{Path(args.mesh).name}: LA unfold\n({res.boundary}, λ={res.lam:g},"
-            f" {args.view} view{', standard layout' if layout else ''}"
+            f" {args.view} view{(', ' + args.layout + ' layout') if layout else ''}"
             f"{', mirrored frame' if layout is not None and layout.frame_mirrored else ''})"
         )
         # DE arrays (de_sd, de_iir, de_scar, scar) get the DE scale, yellow at the threshold to
@@ -354,9 +378,18 @@ def run(args) -> int:
     )
     for f in failures:
         print(f"  failed check (--force): {f.message}")
+    if layout is not None and hasattr(layout, "holes"):
+        print(
+            "  template: "
+            + ", ".join(
+                f"{h.name} moved {h.moved_mm:.1f} mm, x{h.resized:.2f}"
+                + ("" if h.circular else " (own shape)")
+                for h in layout.holes
+            )
+        )
     if layout is not None:
         print(
-            f"  standard layout: veins in their quadrants: {'yes' if layout.quadrants_ok else 'NO'},"
+            f"  {args.layout} layout: veins in their quadrants: {'yes' if layout.quadrants_ok else 'NO'},"
             f" residual rotation {layout.rotation_residual_deg:.1f} deg, {layout.n_unfolds} unfolds"
         )
     if sys.stderr.isatty():

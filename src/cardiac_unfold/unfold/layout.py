@@ -68,6 +68,9 @@ def _stored_names(unfold) -> list[str | None]:
 MIN_OPENING_PERIMETER_MM = 15.0
 
 
+_GEOMETRIC_CACHE: dict = {}
+
+
 def geometric_names(unfold, *, mirrored_frame: bool = False):
     """Name the holes of an unfold from their geometry (:mod:`cardiac_unfold.prepare.naming`).
 
@@ -77,10 +80,20 @@ def geometric_names(unfold, *, mirrored_frame: bool = False):
         Name and confidence per hole (``(None, 0.0)`` for small defects), or None when the holes
         cannot be named (fewer than three openings besides the MV).
     """
+    import hashlib
+
     from cardiac_unfold.mesh.geometry import loop_centroid
     from cardiac_unfold.prepare.auto import find_appendage
     from cardiac_unfold.prepare.naming import name_openings
 
+    # the names depend on the 3D surface only: one search per surface (a layout unfolds the same
+    # mesh several times)
+    key = (hashlib.sha1(np.ascontiguousarray(unfold.V).tobytes()).hexdigest(),
+           hashlib.sha1(np.ascontiguousarray(unfold.F).tobytes()).hexdigest(), bool(mirrored_frame))
+    if key in _GEOMETRIC_CACHE:
+        return _GEOMETRIC_CACHE[key]
+    if len(_GEOMETRIC_CACHE) > 8:
+        _GEOMETRIC_CACHE.clear()
     idx = [i for i, h in enumerate(unfold.holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
     C = np.array([h.centroid_mm for i, h in enumerate(unfold.holes) if i in idx]).reshape(-1, 3)
     # an appendage kept on the surface (a lobe, not a hole) tells left from right, and that every
@@ -90,10 +103,12 @@ def geometric_names(unfold, *, mirrored_frame: bool = False):
         named = name_openings(loop_centroid(unfold.V, unfold.rim), C, mirrored_frame=mirrored_frame,
                               appendage=None if laa is None else laa.centroid)
     except LandmarkError:
+        _GEOMETRIC_CACHE[key] = None
         return None
     out: list = [(None, 0.0)] * len(unfold.holes)
     for i, o in zip(idx, named):
         out[i] = (o.name, o.confidence)
+    _GEOMETRIC_CACHE[key] = out
     return out
 
 
