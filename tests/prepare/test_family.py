@@ -112,3 +112,15 @@ def test_finer_mesh_same_answer():
     got = {o.name: o.ring.centroid for o in z.openings}
     for nm, o in ph.ostia.items():
         assert np.linalg.norm(got[nm] - o.center) < 5.0, nm
+
+
+def test_middle_vein_is_cut_and_named():
+    ph, mesh = _build(VARIANTS["right middle vein"])
+    op = open_la(mesh, auto=True, mv_plane=Plane(ph.mv.center, ph.mv.normal))
+    assert {"MV", *PV, "LAA", "RMPV"} == set(op.loops)
+    rm = op.info["RMPV"]
+    assert rm.code == 7 and rm.method.startswith("auto")  # 'ostium' 7: another hole, named
+    assert np.linalg.norm(rm.centroid - ph.ostia["RMPV"].center) < 5.0
+    assert set(op.mesh.point_data["ostium"][op.loops["RMPV"]].tolist()) == {7}
+    res, lay = unfold_la_standard(op.mesh)
+    assert lay.quadrants_ok and res.n_flipped == 0

@@ -82,6 +82,11 @@ __all__ = [
 
 
 
+#: Openings zero-click may add besides :data:`OPENING_NAMES`: common trunks and middle veins
+#: (``ostium`` code 7, named in the sidecar).
+EXTRA_NAMES = ("LCPV", "RCPV", "LMPV", "RMPV")
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64).reshape(3)
     n = float(np.linalg.norm(v))
@@ -697,15 +702,18 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
 
         finder = OstiumFinder(base)
         zc = find_openings(base, mirrored_frame=mirrored_frame, finder=finder, mv_plane=mv_plane)
-        points = {o.name: o.ring for o in zc.openings if o.name in OPENING_NAMES}
+        # every opening found is cut; a common trunk (LCPV/RCPV) or a middle vein (LMPV/RMPV)
+        # gets 'ostium' code 7 (other hole) and keeps its name in the sidecar
+        points = {o.name: o.ring for o in zc.openings}
         confidence = {o.name: o.confidence for o in zc.openings}
-        extra = [o for o in zc.openings if o.name not in OPENING_NAMES]
-        for o in extra:
-            actions.append(f"zero-click: {o.name} found ({o.reason}); not cut: the map keeps it as"
-                           " wall")
+        for o in zc.openings:
+            if o.name not in OPENING_NAMES:
+                actions.append(f"zero-click: {o.name} found and cut ({o.reason})")
         for r in zc.rejected:
             actions.append(f"zero-click: {r}")
-        missing = [nm for nm in OPENING_NAMES if nm not in points]
+        trunks = {"LCPV": ("LSPV", "LIPV"), "RCPV": ("RSPV", "RIPV")}
+        stood_for = {v for t, pair in trunks.items() if t in points for v in pair}
+        missing = [nm for nm in OPENING_NAMES if nm not in points and nm not in stood_for]
         if missing:
             actions.append(f"zero-click: no {', '.join(missing)} found")
     if points:
@@ -783,7 +791,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
                 " (the normal points from the atrium into the ventricle)"
             )
     else:
-        pv = [nm for nm in OPENING_NAMES[:4] if nm in regions]
+        pv = [nm for nm in (*OPENING_NAMES[:4], *EXTRA_NAMES) if nm in regions]
         cents = np.asarray([_region_rim_centroid(base, regions[nm], topo, ph) for nm in pv]).reshape(-1, 3)
         mv_method = "mv-auto"
         mvp, mv_reg = None, None
@@ -872,7 +880,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             Vout = _snap(Vout, Fout, lp, cut_planes[nm], 0.75 * mean_edge)
         towards = V[F[regions[nm]]].mean(axis=(0, 1))
         c, n, per = _loop_frame(Vout, lp, towards)
-        code = OSTIUM_CODES[nm]
+        code = OSTIUM_CODES.get(nm, OSTIUM_CODES["DEFECT"])  # trunks, middle veins: 7
         info[nm] = CutLoop(nm, code, lp, c, n, per, per / (2 * np.pi), methods[nm],
                            confidence.get(nm, 1.0))
         loops_out[nm] = lp
@@ -910,6 +918,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         code_arr[c.vertices] = c.code
     result = Mesh(Vout, Fout, point_data={**out.point_data, "ostium": code_arr}, cell_data=cd)
     order = ["MV", *[k for k in OPENING_NAMES if k in info],
+             *[k for k in EXTRA_NAMES if k in info],
              *sorted(k for k in info if k.startswith("DEFECT"))]
     info = {k: info[k] for k in order}
     loops_out = {k: loops_out[k] for k in order}

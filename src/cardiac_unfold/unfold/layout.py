@@ -194,12 +194,26 @@ def _domain_centre(unfold) -> np.ndarray:
     return np.array([0.5, 0.5]) * unfold.scale if unfold.boundary == "square" else np.zeros(2)
 
 
+_TRUNKS = {"LCPV": ("LSPV", "LIPV"), "RCPV": ("RSPV", "RIPV")}
+
+
 def _vein_uv(unfold, mirrored_frame: bool = False) -> dict:
+    """2D centroid of each named vein ostium; a common trunk (LCPV/RCPV) stands for both veins of
+    its side."""
     out = {}
     for h, name in zip(unfold.holes, hole_names(unfold, mirrored_frame=mirrored_frame)):
         if name in VEINS and name not in out:
             out[name] = unfold.uv[h.vertices].mean(axis=0)
+        elif name in _TRUNKS:
+            for v in _TRUNKS[name]:
+                out.setdefault(v, unfold.uv[h.vertices].mean(axis=0))
     return out
+
+
+def _trunk_sides(vuv: dict) -> set:
+    """Sides ('L', 'R') whose two veins are one trunk (the same 2D position)."""
+    return {side for side in ("L", "R")
+            if f"{side}SPV" in vuv and np.array_equal(vuv[f"{side}SPV"], vuv[f"{side}IPV"])}
 
 
 def _chirality(vuv: dict) -> float:
@@ -318,15 +332,14 @@ def unfold_la_standard(mesh: Mesh, *, tol_deg: float = 3.0, max_iter: int = 4,
     # how central that centre is on the domain is reported as centre_offset_mm
     centre = np.mean([rel[v] for v in VEINS], axis=0)
     rel = {k: v - centre for k, v in rel.items()}
+    trunk = _trunk_sides(vuv)  # a trunk side has no superior/inferior to check
     quadrants = (
         sign * rel["LSPV"][0] > 0
-        and rel["LSPV"][1] > 0
         and sign * rel["LIPV"][0] > 0
-        and rel["LIPV"][1] < 0
+        and ("L" in trunk or (rel["LSPV"][1] > 0 and rel["LIPV"][1] < 0))
         and sign * rel["RSPV"][0] < 0
-        and rel["RSPV"][1] > 0
         and sign * rel["RIPV"][0] < 0
-        and rel["RIPV"][1] < 0
+        and ("R" in trunk or (rel["RSPV"][1] > 0 and rel["RIPV"][1] < 0))
     )
     lm, rm, sm, im = abs(left_u), abs(right_u), abs(sup_v), abs(inf_v)
     balance = {
