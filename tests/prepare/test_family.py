@@ -124,3 +124,19 @@ def test_middle_vein_is_cut_and_named():
     assert set(op.mesh.point_data["ostium"][op.loops["RMPV"]].tolist()) == {7}
     res, lay = unfold_la_standard(op.mesh)
     assert lay.quadrants_ok and res.n_flipped == 0
+
+
+@pytest.mark.parametrize("name", [n for n in NAMED if n != "right middle vein"])
+def test_labels_and_far_end_points_unfold_without_folds(name):
+    v = VARIANTS[name]
+    ph, _ = _build(v)
+    mv = Plane(ph.mv.center, ph.mv.normal)
+    length = v.vein_length_mm or 14.0
+    far = {n: o.center + (length + o.radius_mm) * o.normal for n, o in ph.ostia.items() if n in PV}
+    far["LAA"] = ph.ostia["LAA"].center + 6.0 * ph.ostia["LAA"].normal  # inside the lobe
+    for kw in (dict(labels=True), dict(points=far)):
+        op = open_la(ph.mesh, mv_plane=mv, **kw)
+        for nm, o in ph.ostia.items():
+            assert np.linalg.norm(op.info[nm].centroid - o.center) < 5.0, (kw.keys(), nm)
+        res, lay = unfold_la_standard(op.mesh)
+        assert res.n_flipped == 0 and lay.quadrants_ok
