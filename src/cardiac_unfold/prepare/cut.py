@@ -37,7 +37,6 @@ datasets. IEEE TMI 34(7), 2015 (labels, ``mitralplane.csv``).
 
 from __future__ import annotations
 
-import re
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -63,6 +62,11 @@ from cardiac_unfold.mesh.topology import (
     interior_halfedge_pairs,
     loop_length,
 )
+from cardiac_unfold.prepare.landmarks import (  # re-exported: the public API stays here
+    Plane,
+    parse_named_plane,
+    parse_named_point,
+)
 
 __all__ = [
     "LASC_LABELS",
@@ -85,44 +89,6 @@ __all__ = [
 #: Openings zero-click may add besides :data:`OPENING_NAMES`: common trunks and middle veins
 #: (``ostium`` code 7, named in the sidecar).
 EXTRA_NAMES = ("LCPV", "RCPV", "LMPV", "RMPV")
-
-
-def _unit(v) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64).reshape(3)
-    n = float(np.linalg.norm(v))
-    if not np.isfinite(n) or n < 1e-12:
-        raise OptionError(f"normal {v.tolist()} has zero length; give a direction NX,NY,NZ")
-    return v / n
-
-
-@dataclass(frozen=True, eq=False)
-class Plane:
-    """A cutting plane: the side ``normal`` points to is removed.
-
-    Attributes
-    ----------
-    point : (3,) float64, mm
-    normal : (3,) float64, unit
-    """
-
-    point: np.ndarray
-    normal: np.ndarray
-
-    def __post_init__(self):
-        p = np.asarray(self.point, dtype=np.float64).reshape(-1)
-        if p.shape != (3,) or not np.isfinite(p).all():
-            raise OptionError(f"plane point {self.point!r} is not three finite coordinates (mm)")
-        for name, a in (("point", p), ("normal", _unit(self.normal))):
-            a = a.copy()
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-
-    def signed_distance(self, X) -> np.ndarray:
-        """``(X - point) · normal`` in mm (positive on the removed side)."""
-        return (np.asarray(X, dtype=np.float64) - self.point) @ self.normal
-
-    def to_dict(self) -> dict:
-        return {"point_mm": self.point.tolist(), "normal": self.normal.tolist()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,57 +193,6 @@ class OpenedLA:
             "ostium_codes": dict(OSTIUM_CODES),
             "actions": list(self.actions),
         }
-
-
-# ---------------------------------------------------------------------------------------------
-# parsing (shared by the CLI commands)
-
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-
-
-def _name(text: str, what: str, allowed) -> str:
-    name = text.strip().upper()
-    if name not in allowed:
-        raise OptionError(
-            f"unknown {what} name '{text}'; use one of {', '.join(allowed)}"
-        )
-    return name
-
-
-def _triple(text: str, what: str) -> np.ndarray:
-    parts = [p.strip() for p in text.split(",")]
-    if len(parts) != 3 or not all(re.fullmatch(_NUM, p) for p in parts):
-        raise OptionError(f"{what} '{text}' is not X,Y,Z (three numbers, comma separated)")
-    v = np.asarray([float(p) for p in parts])
-    if not np.isfinite(v).all():
-        raise OptionError(f"{what} '{text}' has a non-finite value")
-    return v
-
-
-def parse_named_point(text: str, *, allowed=OPENING_NAMES) -> tuple[str, np.ndarray]:
-    """Parse ``NAME:X,Y,Z`` (mm), e.g. ``LSPV:12.5,-3,40``.
-
-    Raises
-    ------
-    OptionError
-        Malformed text or a name not in ``allowed``.
-    """
-    if ":" not in text:
-        raise OptionError(f"'{text}' is not NAME:X,Y,Z (e.g. LSPV:12.5,-3,40)")
-    name, rest = text.split(":", 1)
-    return _name(name, "vein", allowed), _triple(rest, f"point of {name.strip()}")
-
-
-def parse_named_plane(text: str, *, allowed=OPENING_NAMES) -> tuple[str, Plane]:
-    """Parse ``NAME:PX,PY,PZ:NX,NY,NZ`` (point in mm, normal toward the removed side)."""
-    parts = text.split(":")
-    if len(parts) != 3:
-        raise OptionError(
-            f"'{text}' is not NAME:PX,PY,PZ:NX,NY,NZ (a point and a normal pointing into the vein)"
-        )
-    name = _name(parts[0], "vein", allowed)
-    return name, Plane(_triple(parts[1], f"plane point of {name}"),
-                       _triple(parts[2], f"plane normal of {name}"))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ import numpy as np
 from cardiac_unfold.errors import InputFileError, LandmarkError, OptionError
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import area_centroid
-from cardiac_unfold.prepare.cut import Plane, _triple
+from cardiac_unfold.prepare.landmarks import Plane, _triple
 
 __all__ = ["read_mitral_plane", "parse_mv_plane", "auto_mitral_plane"]
 
