@@ -533,12 +533,65 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
     >>> sorted(op.loops)
     ['LAA', 'LIPV', 'LSPV', 'MV', 'RIPV', 'RSPV']
     """
-    from cardiac_unfold.prepare.mitral import auto_mitral_plane
-
     if not isinstance(mesh, Mesh):
         raise MeshError(f"expected a Mesh, got {type(mesh).__name__}")
     planes = dict(planes or {})
     points = dict(points or {})
+    _check_modes(labels, planes, points, auto, mv_fraction, fill_holes_below_mm)
+    ctx = _Cutting.start(mesh)
+    if labels:
+        _cut_by_labels(ctx, label_array)
+    _cut_by_planes(ctx, planes)
+    if auto:
+        points = _zero_click(ctx, mirrored_frame=mirrored_frame, mv_plane=mv_plane)
+    if points:
+        _cut_by_points(ctx, points, auto=auto, max_distance_mm=max_distance_mm)
+    vein_union = _separate(ctx)
+    mvp = _cut_mv(ctx, vein_union, mv_plane=mv_plane, mv_near=mv_near, mv_fraction=mv_fraction)
+    return _remove_and_name(ctx, mvp, snap=snap, fill_holes_below_mm=fill_holes_below_mm)
+
+
+@dataclass(eq=False)
+class _Cutting:
+    """The state :func:`open_la` passes from step to step (one closed surface being cut)."""
+
+    base: Mesh
+    topo: EdgeTopology
+    ph: np.ndarray  # interior half-edge pairs
+    A: np.ndarray  # face areas, mm²
+    mean_edge: float
+    actions: list
+    regions: dict = field(default_factory=dict)  # name -> removed faces
+    methods: dict = field(default_factory=dict)
+    confidence: dict = field(default_factory=dict)
+    cut_planes: dict = field(default_factory=dict)
+    taken: np.ndarray | None = None
+    finder: object = None
+
+    @classmethod
+    def start(cls, mesh: Mesh) -> _Cutting:
+        base, topo, ph, actions = _prepared(mesh)
+        V, F = base.V, base.F
+        chi = base.n_vertices - topo.edges.shape[0] + base.n_faces
+        if chi != 2 and not (topo.face_count == 1).any():
+            raise TopologyError(
+                f"the closed LA surface has {(2 - chi) // 2} handle(s) (Euler characteristic {chi},"
+                " expected 2): a tunnel in the segmentation; close it (e.g. morphological closing of"
+                " the label volume) before opening the LA"
+            )
+        mean_edge = float(np.linalg.norm(V[topo.edges[:, 0]] - V[topo.edges[:, 1]], axis=1).mean())
+        return cls(base, topo, ph, face_areas(V, F), mean_edge, actions,
+                   taken=np.zeros(base.n_faces, dtype=bool))
+
+    def get_finder(self):
+        from cardiac_unfold.prepare.ostia import OstiumFinder
+
+        if self.finder is None:
+            self.finder = OstiumFinder(self.base)
+        return self.finder
+
+
+def _check_modes(labels, planes, points, auto, mv_fraction, fill_holes_below_mm) -> None:
     for nm in [*planes, *points]:
         if nm not in OPENING_NAMES:
             raise OptionError(f"unknown vein name '{nm}'; use one of {', '.join(OPENING_NAMES)}")
@@ -559,46 +612,35 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
         raise OptionError(f"mv_fraction={mv_fraction}; expected 0 < mv_fraction < 0.92")
     if not (np.isfinite(fill_holes_below_mm) and fill_holes_below_mm >= 0):
         raise OptionError(f"fill_holes_below_mm={fill_holes_below_mm}; expected >= 0 mm")
-    base, topo, ph, actions = _prepared(mesh)
-    V, F = base.V, base.F
-    chi = base.n_vertices - topo.edges.shape[0] + base.n_faces
-    if chi != 2 and not (topo.face_count == 1).any():
-        raise TopologyError(
-            f"the closed LA surface has {(2 - chi) // 2} handle(s) (Euler characteristic {chi},"
-            " expected 2): a tunnel in the segmentation; close it (e.g. morphological closing of"
-            " the label volume) before opening the LA"
-        )
-    A = face_areas(V, F)
-    mean_edge = float(np.linalg.norm(V[topo.edges[:, 0]] - V[topo.edges[:, 1]], axis=1).mean())
 
-    regions: dict[str, np.ndarray] = {}
-    methods: dict[str, str] = {}
-    confidence: dict[str, float] = {}
-    finder = None
-    cut_planes: dict[str, Plane] = {}
-    if labels:
-        if label_array not in base.point_data:
-            raise LandmarkError(
-                f"the mesh has no point array '{label_array}' (arrays:"
-                f" {', '.join(base.point_data) or 'none'}); use --pv NAME:X,Y,Z or --cut instead"
-            )
-        for nm in OPENING_NAMES:
-            reg = label_region(base, LASC_LABELS[nm], array=label_array, _pairs=ph)
-            if reg.any():
-                regions[nm] = reg
-                methods[nm] = "labels"
-        if not regions:
-            vals = np.unique(np.rint(np.asarray(base.point_data[label_array], dtype=float)))
-            raise LandmarkError(
-                f"'{label_array}' holds {vals[:10].tolist()} but none of the vein/appendage labels"
-                " (LASC: 37 LAA, 76 RIPV, 77 RSPV, 78 LIPV, 79 LSPV); use --pv or --cut instead"
-            )
-        missing = [nm for nm in OPENING_NAMES[:4] if nm not in regions]
-        if missing:
-            actions.append(f"no {', '.join(missing)} label: not cut")
-    taken = np.zeros(base.n_faces, dtype=bool)
+
+def _cut_by_labels(ctx: _Cutting, label_array: str) -> None:
+    base = ctx.base
+    if label_array not in base.point_data:
+        raise LandmarkError(
+            f"the mesh has no point array '{label_array}' (arrays:"
+            f" {', '.join(base.point_data) or 'none'}); use --pv NAME:X,Y,Z or --cut instead"
+        )
+    for nm in OPENING_NAMES:
+        reg = label_region(base, LASC_LABELS[nm], array=label_array, _pairs=ctx.ph)
+        if reg.any():
+            ctx.regions[nm] = reg
+            ctx.methods[nm] = "labels"
+    if not ctx.regions:
+        vals = np.unique(np.rint(np.asarray(base.point_data[label_array], dtype=float)))
+        raise LandmarkError(
+            f"'{label_array}' holds {vals[:10].tolist()} but none of the vein/appendage labels"
+            " (LASC: 37 LAA, 76 RIPV, 77 RSPV, 78 LIPV, 79 LSPV); use --pv or --cut instead"
+        )
+    missing = [nm for nm in OPENING_NAMES[:4] if nm not in ctx.regions]
+    if missing:
+        ctx.actions.append(f"no {', '.join(missing)} label: not cut")
+
+
+def _cut_by_planes(ctx: _Cutting, planes: dict) -> None:
+    A = ctx.A
     for nm, pl in planes.items():
-        reg = plane_region(base, pl, exclude=taken, _topo=topo, _pairs=ph)
+        reg = plane_region(ctx.base, pl, exclude=ctx.taken, _topo=ctx.topo, _pairs=ctx.ph)
         if not reg.any():
             raise LandmarkError(
                 f"the {nm} plane (--cut {nm}:...) has no surface on its normal's side; the normal"
@@ -609,92 +651,109 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
                 f"the {nm} plane would remove {100 * A[reg].sum() / A.sum():.0f}% of the surface;"
                 " its normal must point from the body into the vein (flip NX,NY,NZ?)"
             )
-        regions[nm], methods[nm], cut_planes[nm] = reg, "plane", pl
-        taken |= reg
-    if auto:
-        from cardiac_unfold.prepare.auto import find_openings
-        from cardiac_unfold.prepare.ostia import OstiumFinder
+        ctx.regions[nm], ctx.methods[nm], ctx.cut_planes[nm] = reg, "plane", pl
+        ctx.taken |= reg
 
-        finder = OstiumFinder(base)
-        zc = find_openings(base, mirrored_frame=mirrored_frame, finder=finder, mv_plane=mv_plane)
-        # every opening found is cut; a common trunk (LCPV/RCPV) or a middle vein (LMPV/RMPV)
-        # gets 'ostium' code 7 (other hole) and keeps its name in the sidecar
-        points = {o.name: o.ring for o in zc.openings}
-        confidence = {o.name: o.confidence for o in zc.openings}
-        for o in zc.openings:
-            if o.name not in OPENING_NAMES:
-                actions.append(f"zero-click: {o.name} found and cut ({o.reason})")
-        for r in zc.rejected:
-            actions.append(f"zero-click: {r}")
-        trunks = {"LCPV": ("LSPV", "LIPV"), "RCPV": ("RSPV", "RIPV")}
-        stood_for = {v for t, pair in trunks.items() if t in points for v in pair}
-        missing = [nm for nm in OPENING_NAMES if nm not in points and nm not in stood_for]
-        if missing:
-            actions.append(f"zero-click: no {', '.join(missing)} found")
-    if points:
-        from cardiac_unfold.prepare.auto import protrusion_rings, ring_for_point
-        from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
-        from cardiac_unfold.prepare.ostia import OstiumFinder
 
-        if finder is None:
-            finder = OstiumFinder(base)
-        candidates = None
-        for nm, p in points.items():
-            if hasattr(p, "vein_faces"):
-                ring = p
-            else:
-                if candidates is None:  # the veins' own rings, once for all the points
-                    candidates = protrusion_rings(base, finder)[:2]
-                ring, found = ring_for_point(base, finder, p, name=nm,
-                                             max_distance_mm=max_distance_mm, candidates=candidates)
-                if found == "point":
-                    actions.append(f"{nm}: ostium grown from the given point (no vein-like"
+def _zero_click(ctx: _Cutting, *, mirrored_frame: bool, mv_plane) -> dict:
+    """Find and name the openings from the shape; name → ring, for :func:`_cut_by_points`."""
+    from cardiac_unfold.prepare.auto import find_openings
+
+    zc = find_openings(ctx.base, mirrored_frame=mirrored_frame, finder=ctx.get_finder(),
+                       mv_plane=mv_plane)
+    # every opening found is cut; a common trunk (LCPV/RCPV) or a middle vein (LMPV/RMPV)
+    # gets 'ostium' code 7 (other hole) and keeps its name in the sidecar
+    points = {o.name: o.ring for o in zc.openings}
+    ctx.confidence.update({o.name: o.confidence for o in zc.openings})
+    for o in zc.openings:
+        if o.name not in OPENING_NAMES:
+            ctx.actions.append(f"zero-click: {o.name} found and cut ({o.reason})")
+    for r in zc.rejected:
+        ctx.actions.append(f"zero-click: {r}")
+    trunks = {"LCPV": ("LSPV", "LIPV"), "RCPV": ("RSPV", "RIPV")}
+    stood_for = {v for t, pair in trunks.items() if t in points for v in pair}
+    missing = [nm for nm in OPENING_NAMES if nm not in points and nm not in stood_for]
+    if missing:
+        ctx.actions.append(f"zero-click: no {', '.join(missing)} found")
+    return points
+
+
+def _cut_by_points(ctx: _Cutting, points: dict, *, auto: bool, max_distance_mm: float) -> None:
+    """Each vein by the plane of its ostium ring (or the ring itself), bounded (docs/prepare.md)."""
+    from cardiac_unfold.prepare.auto import protrusion_rings, ring_for_point
+    from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
+
+    base, A, topo, ph = ctx.base, ctx.A, ctx.topo, ctx.ph
+    finder = ctx.get_finder()
+    candidates = None
+    for nm, p in points.items():
+        if hasattr(p, "vein_faces"):
+            ring = p
+        else:
+            if candidates is None:  # the veins' own rings, once for all the points
+                candidates = protrusion_rings(base, finder)[:2]
+            ring, found = ring_for_point(base, finder, p, name=nm,
+                                         max_distance_mm=max_distance_mm, candidates=candidates)
+            if found == "point":
+                ctx.actions.append(f"{nm}: ostium grown from the given point (no vein-like"
                                    " protrusion holds it)")
-            per = 2 * np.pi * ring.radius_mm
-            if per > MAX_OSTIUM_PERIMETER_MM:
-                raise LandmarkError(
-                    f"the {nm} ostium found from its point is {per:.0f} mm around (a vein or"
-                    f" appendage ostium is at most {MAX_OSTIUM_PERIMETER_MM:g} mm): the rings left the"
-                    f" {nm} before they found its ostium (e.g. a point at the end of a short stub);"
-                    f" give a point farther inside the {nm}, or cut it with --cut {nm}:PX,PY,PZ:NX,NY,NZ"
-                )
-            pl = Plane(ring.centroid, ring.normal)
-            reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken,
-                               _topo=topo, _pairs=ph)
-            a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
-            how = "auto" if auto else "point"
-            # the plane of the ring must cut this vein only: not much more area than the ring's
-            # vein side, and a rim not much longer than the ring (a plane through a shared antrum
-            # also cuts the neighbouring vein: its rim runs around both, ~2x; a rim along mesh
-            # edges zig-zags up to ~1.3x the smooth ring, hence 1.6)
-            too_long = reg.any() and (_region_rim_length(base, reg, topo, ph)
-                                      > 1.6 * 2 * np.pi * ring.radius_mm)
-            if not reg.any() or a_reg > 1.5 * a_ring + 10 * mean_edge**2 or too_long:
-                reg = ring.vein_faces & ~taken
-                methods[nm] = f"{how}-ring" if auto else "ring"
-                actions.append(f"{nm}: cut along the geodesic ring (its plane reaches the body)")
-            else:
-                methods[nm] = how
-                cut_planes[nm] = pl
-            share = float(A[reg].sum() / A.sum())
-            if share > MAX_OSTIUM_AREA_FRACTION:
-                raise LandmarkError(
-                    f"the {nm} cut would remove {100 * share:.0f}% of the LA surface (a vein or the"
-                    f" appendage is at most {100 * MAX_OSTIUM_AREA_FRACTION:g}%): it reaches into the"
-                    f" body; give a point farther inside the {nm}, or cut it with"
-                    f" --cut {nm}:PX,PY,PZ:NX,NY,NZ"
-                )
-            regions[nm] = reg
-            taken |= reg
+        per = 2 * np.pi * ring.radius_mm
+        if per > MAX_OSTIUM_PERIMETER_MM:
+            raise LandmarkError(
+                f"the {nm} ostium found from its point is {per:.0f} mm around (a vein or"
+                f" appendage ostium is at most {MAX_OSTIUM_PERIMETER_MM:g} mm): the rings left the"
+                f" {nm} before they found its ostium (e.g. a point at the end of a short stub);"
+                f" give a point farther inside the {nm}, or cut it with --cut {nm}:PX,PY,PZ:NX,NY,NZ"
+            )
+        pl = Plane(ring.centroid, ring.normal)
+        taken = ctx.taken
+        reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken,
+                           _topo=topo, _pairs=ph)
+        a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
+        how = "auto" if auto else "point"
+        # the plane of the ring must cut this vein only: not much more area than the ring's
+        # vein side, and a rim not much longer than the ring (a plane through a shared antrum
+        # also cuts the neighbouring vein: its rim runs around both, ~2x; a rim along mesh
+        # edges zig-zags up to ~1.3x the smooth ring, hence 1.6)
+        too_long = reg.any() and (_region_rim_length(base, reg, topo, ph)
+                                  > 1.6 * 2 * np.pi * ring.radius_mm)
+        if not reg.any() or a_reg > 1.5 * a_ring + 10 * ctx.mean_edge**2 or too_long:
+            reg = ring.vein_faces & ~taken
+            ctx.methods[nm] = f"{how}-ring" if auto else "ring"
+            ctx.actions.append(f"{nm}: cut along the geodesic ring (its plane reaches the body)")
+        else:
+            ctx.methods[nm] = how
+            ctx.cut_planes[nm] = pl
+        share = float(A[reg].sum() / A.sum())
+        if share > MAX_OSTIUM_AREA_FRACTION:
+            raise LandmarkError(
+                f"the {nm} cut would remove {100 * share:.0f}% of the LA surface (a vein or the"
+                f" appendage is at most {100 * MAX_OSTIUM_AREA_FRACTION:g}%): it reaches into the"
+                f" body; give a point farther inside the {nm}, or cut it with"
+                f" --cut {nm}:PX,PY,PZ:NX,NY,NZ"
+            )
+        ctx.regions[nm] = reg
+        ctx.taken |= reg
 
-    # separate the openings by at least one ring of triangles
-    vein_union = np.zeros(base.n_faces, dtype=bool)
-    for nm in list(regions):
-        reg = regions[nm] & ~_dilate(F, vein_union, base.n_vertices)
-        regions[nm] = reg
+
+def _separate(ctx: _Cutting) -> np.ndarray:
+    """Keep the openings at least one ring of triangles apart; the union of the vein cuts."""
+    F, n = ctx.base.F, ctx.base.n_vertices
+    vein_union = np.zeros(ctx.base.n_faces, dtype=bool)
+    for nm in list(ctx.regions):
+        reg = ctx.regions[nm] & ~_dilate(F, vein_union, n)
+        ctx.regions[nm] = reg
         vein_union |= reg
+    return vein_union
 
-    # the mitral valve
+
+def _cut_mv(ctx: _Cutting, vein_union: np.ndarray, *, mv_plane, mv_near, mv_fraction: float):
+    """The MV cut (given plane or automatic); adds it first to the regions. Returns its plane."""
+    from cardiac_unfold.prepare.mitral import auto_mitral_plane
+
+    base, topo, ph, A = ctx.base, ctx.topo, ctx.ph, ctx.A
+    F = base.F
+    regions = ctx.regions
     if mv_plane is not None:
         mvp = mv_plane
         mv_method = "mv-plane"
@@ -707,7 +766,8 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             )
     else:
         pv = [nm for nm in (*OPENING_NAMES[:4], *EXTRA_NAMES) if nm in regions]
-        cents = np.asarray([_region_rim_centroid(base, regions[nm], topo, ph) for nm in pv]).reshape(-1, 3)
+        cents = np.asarray([_region_rim_centroid(base, regions[nm], topo, ph)
+                            for nm in pv]).reshape(-1, 3)
         mv_method = "mv-auto"
         mvp, mv_reg = None, None
         for frac in np.arange(mv_fraction, 0.92, 0.03):
@@ -718,8 +778,8 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             if not (_dilate(F, reg, base.n_vertices, 2) & vein_union).any():
                 mvp, mv_reg = cand, reg
                 if frac > mv_fraction:
-                    actions.append(f"automatic MV plane moved out to {frac:.2f} of the body extent"
-                                   " to clear the vein openings")
+                    ctx.actions.append(f"automatic MV plane moved out to {frac:.2f} of the body"
+                                       " extent to clear the vein openings")
                 break
         if mvp is None:
             raise LandmarkError(
@@ -733,11 +793,18 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             f"the MV cut would remove {100 * A[mv_reg].sum() / body_area:.0f}% of the LA body; the MV"
             " plane normal must point from the atrium into the ventricle"
         )
-    regions = {"MV": mv_reg, **regions}
-    methods["MV"] = mv_method
-    cut_planes["MV"] = mvp
+    ctx.regions = {"MV": mv_reg, **regions}
+    ctx.methods["MV"] = mv_method
+    ctx.cut_planes["MV"] = mvp
+    return mvp
 
-    # remove, clean
+
+def _remove_and_name(ctx: _Cutting, mvp, *, snap: bool, fill_holes_below_mm: float) -> OpenedLA:
+    """Remove the cuts, clean the rims, name each loop by the cut around it, fill small
+    leftovers, snap plane rims, and build the :class:`OpenedLA`."""
+    base, topo, A = ctx.base, ctx.topo, ctx.A
+    V, F = base.V, base.F
+    regions, methods, actions = ctx.regions, ctx.methods, ctx.actions
     region_id = np.full(base.n_faces, -1, dtype=np.int64)
     names = list(regions)
     for i, nm in enumerate(names):
@@ -791,13 +858,13 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
             continue
         extra += lps[1:]
         lp = lps[0]
-        if snap and nm in cut_planes and cut_planes[nm] is not None:
-            Vout = _snap(Vout, Fout, lp, cut_planes[nm], 0.75 * mean_edge)
+        if snap and ctx.cut_planes.get(nm) is not None:
+            Vout = _snap(Vout, Fout, lp, ctx.cut_planes[nm], 0.75 * ctx.mean_edge)
         towards = V[F[regions[nm]]].mean(axis=(0, 1))
         c, n, per = _loop_frame(Vout, lp, towards)
         code = OSTIUM_CODES.get(nm, OSTIUM_CODES["DEFECT"])  # trunks, middle veins: 7
         info[nm] = CutLoop(nm, code, lp, c, n, per, per / (2 * np.pi), methods[nm],
-                           confidence.get(nm, 1.0))
+                           ctx.confidence.get(nm, 1.0))
         loops_out[nm] = lp
     for lp in [*extra, *unowned]:
         per = loop_length(Vout, lp)
@@ -815,7 +882,7 @@ def open_la(mesh: Mesh, *, labels: bool = False, planes: Mapping[str, Plane] | N
                 f"an unexplained {per:.0f} mm hole remains after opening the LA ({nm}); raise"
                 " --fill-holes-below to fill it",
                 CardiacUnfoldWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
     cd = dict(out.cell_data)
     if fills:
