@@ -141,7 +141,7 @@ def test_missing_input_gives_one_error_line(tmp_path, capsys):
     assert "no such file" in one_error_line(capsys)
 
 
-def test_flip_warning_is_printed(tmp_path, capsys):
+def test_folded_map_is_an_error_unless_forced(tmp_path, capsys):
     from scipy.spatial import Delaunay
 
     from cardiac_unfold.mesh import Mesh
@@ -157,9 +157,16 @@ def test_flip_warning_is_printed(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("always")  # the pytest config turns warnings into errors
         args = ["la", str(path), "-o", str(tmp_path / "u.vtp"), "--boundary", "disc"]
-        assert cli.main([*args, "--method", "desbrun"]) == 0
-        err = capsys.readouterr().err
-        assert "warning:" in err and "--method harmonic repairs folds" in err
+        # a folded map fails its own check: an error naming the fold-free default ...
+        assert cli.main([*args, "--method", "desbrun"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "folded" in err[0] and "--method harmonic" in err[0]
+        assert not (tmp_path / "u.vtp").exists()
+        # ... unless forced: then written, with the warning and the failed check reported
+        assert cli.main([*args, "--method", "desbrun", "--force"]) == 0
+        out = capsys.readouterr()
+        assert "warning:" in out.err and "--method harmonic repairs folds" in out.err
+        assert "failed check (--force)" in out.out
         assert cli.main(args) == 0  # the default repairs them: no warning
     assert "warning:" not in capsys.readouterr().err
 

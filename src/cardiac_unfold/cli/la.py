@@ -294,7 +294,8 @@ def run(args) -> int:
             res = unfold_la(mesh, start_xyz=start, **kw)
     if layout is not None:
         failures += gate.check_layout(layout)
-        gate.enforce(failures, force=args.force)
+    failures += gate.check_map(res, args.layout)
+    gate.enforce(failures, force=args.force)
     result_mesh = res.mesh
     if opened is not None and "input_source_id" in result_mesh.point_data:
         # the contract: source_id indexes the file the user gave (the closed LA), not the opened one

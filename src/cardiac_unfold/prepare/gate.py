@@ -25,7 +25,9 @@ LA phantom; the table is in ``docs/prepare.md``, produced by ``benchmarks/prepar
   gives 0.39–0.41. The shipped 0.3 sits below, as a last net: a cut that eats the body is caught
   first by the two bounds above;
 * the MV rim is longer than every pulmonary-vein loop and it is the loop the MV cut made (by
-  construction of :func:`~cardiac_unfold.prepare.cut.open_la`: never "the longest loop").
+  construction of :func:`~cardiac_unfold.prepare.cut.open_la`: never "the longest loop");
+* the map itself (:func:`check_map`, every ``la`` run): no folded triangles — a map that is not
+  one-to-one somewhere is an error naming the option that avoids it.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ __all__ = [
     "Failure",
     "check_opening",
     "check_layout",
+    "check_map",
     "enforce",
     "summary",
 ]
@@ -136,6 +139,25 @@ def check_layout(layout) -> list[Failure]:
         " lower-left, RSPV upper-right, RIPV lower-right)",
         "check the vein names (--pv NAME:X,Y,Z, --labels, or --mirrored-frame for a left-handed"
         " frame)",
+    )]
+
+
+def check_map(unfold, layout_name: str | None = None) -> list[Failure]:
+    """Check the flattened map: no folded (flipped) triangles."""
+    n = int(getattr(unfold, "n_flipped", 0))
+    if n == 0:
+        return []
+    if layout_name == "template":
+        fix = "use --layout standard (its map does not fold), or check the vein names"
+    elif getattr(unfold, "method", "harmonic") != "harmonic":
+        fix = "use the default --method harmonic (fold-free)"
+    else:
+        fix = "use --method mvc (mean-value weights: never fold with a convex boundary)"
+    return [Failure(
+        "folds", "map",
+        f"{n} of {unfold.F.shape[0]} triangles are folded (flipped) in the 2D map: it is not"
+        " one-to-one there",
+        fix,
     )]
 
 
