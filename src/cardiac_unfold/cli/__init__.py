@@ -14,7 +14,9 @@ from cardiac_unfold import __version__
 from cardiac_unfold.errors import CardiacUnfoldError
 
 #: command modules, in the order they appear in ``--help``
-COMMANDS = ("info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes")
+COMMANDS = (
+    "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes", "import_carto",
+)
 
 EPILOG = """\
 examples:
@@ -24,6 +26,7 @@ examples:
   cardiac-unfold locate la_unfold.vtp --xyz tips.csv -o tips_uv.csv
   cardiac-unfold metrics la_unfold.vtp -o la_metrics/      # distortion, regions, rings: JSON/PNG/HTML
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_bullseye.vtp --png bullseye.png
+  cardiac-unfold import-carto Export_Study-1/ -o carto/   # CARTO 3 maps -> .vtp, points/traces -> CSV
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
 """
