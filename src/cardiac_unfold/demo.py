@@ -288,6 +288,50 @@ def stage_la_zero_click(out: Path, summary: dict) -> None:
     }
 
 
+def stage_mapping(out: Path, summary: dict) -> None:
+    """Electroanatomical mapping through the CLI (docs/mapping_systems.md): a synthetic CARTO 3
+    export of the closed LA phantom with mapping-system faults (zero-area and duplicate
+    triangles, a non-manifold vertex), a low-voltage patch, LAT and a catheter trace → import →
+    zero-click prepare + unfold → clinical bipolar / LAT maps → catheter trace on the unfold."""
+    import csv
+
+    import numpy as np
+
+    from cardiac_unfold.cli import main as cli
+    from cardiac_unfold.mesh import read_mesh
+    from cardiac_unfold.mesh.geometry import face_areas
+
+    d = out / "mapping"
+    d.mkdir(parents=True, exist_ok=True)
+
+    def run(*argv):
+        if cli([str(a) for a in argv]) != 0:
+            raise RuntimeError(f"cardiac-unfold {' '.join(map(str, argv))} failed")
+
+    run("phantom", "carto_la_rough", "-o", d / "carto_export")
+    run("import-carto", d / "carto_export", "-o", d / "carto", "--interpolate", "idw")
+    run("la", d / "carto" / "1-LA.vtp", "--layout", "standard", "-o", d / "la_unfold.vtp",
+        "--json", d / "la_unfold.json", "--color", "bipolar_mV", "--png", d / "bipolar.png")
+    run("catheter", d / "la_unfold.vtp", "--positions", d / "carto" / "positions.csv",
+        "-o", d / "catheter.csv", "--color", "lat_ms", "--png", d / "lat_catheter.png")
+    un = read_mesh(d / "la_unfold.vtp")
+    low = (un.point_data["bipolar_mV"][un.F] < 0.5).all(axis=1)
+    rows = list(csv.DictReader((d / "catheter.csv").read_text().splitlines()))
+    dist = [float(r["distance_mm"]) for r in rows]
+    side = json.loads((d / "la_unfold.json").read_text())
+    summary["mapping"] = {
+        "files": ["mapping/carto_export/", "mapping/carto/", "mapping/la_unfold.vtp",
+                  "mapping/bipolar.png", "mapping/lat_catheter.png", "mapping/catheter.csv"],
+        "n_flipped": side["n_flipped"],
+        "loops": sorted(lp["name"] for lp in side["loops"]),
+        "point_arrays": sorted(un.point_data),
+        "low_voltage_area_mm2": round(float(face_areas(un.V, un.F)[low].sum()), 1),
+        "catheter_positions": len(rows),
+        "catheter_in_contact": sum(int(r["in_contact"]) for r in rows),
+        "catheter_distance_mm": [round(float(np.min(dist)), 2), round(float(np.max(dist)), 2)],
+    }
+
+
 def stage_metrics(out: Path, summary: dict) -> None:
     """How faithful the maps are: the paper's regular-shape experiment (Karim et al. 2014 Fig. 8)
     and the full metrics report (distortion, geodesic vs 2D, regions, lesion rings, textures,
@@ -314,7 +358,8 @@ def stage_metrics(out: Path, summary: dict) -> None:
     }
 
 
-STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_la_zero_click, stage_metrics]
+STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_la_zero_click, stage_mapping,
+          stage_metrics]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,7 +24,7 @@ EXPORT = (
 
 @pytest.fixture(autouse=True)
 def only_import(monkeypatch):
-    monkeypatch.setattr(cli, "COMMANDS", ("import_carto",))
+    monkeypatch.setattr(cli, "COMMANDS", ("import_carto", "phantom"))
 
 
 def main(argv):
@@ -96,3 +96,37 @@ def test_console_script_help():
         check=True,
     )
     assert "example:" in r.stdout and "bipolar_mV" in r.stdout
+
+
+def test_interpolate_points_nearest_matches_brute_force(tmp_path):
+    from cardiac_unfold.io.carto import read_car
+
+    src = tmp_path / "exp"
+    assert main(["phantom", "carto_la", "-o", src]) == 0
+    out = tmp_path / "out"
+    assert (
+        main(["import-carto", src, "-o", out, "--interpolate", "nearest", "--max-distance-mm", 5])
+        == 0
+    )
+    m = read_mesh(out / "1-LA.vtp")
+    t = read_car(src / "1-LA_car.txt").table
+    P = np.c_[t["x"], t["y"], t["z"]]
+    D = np.linalg.norm(m.V[:, None] - P[None], axis=2)  # 2524 x 400: brute force, independent
+    want = np.where(D.min(axis=1) > 5, np.nan, t["bipolar_mV"][D.argmin(axis=1)])
+    np.testing.assert_array_equal(m.point_data["bipolar_mV_points"], want)
+    assert np.isnan(want).any() and np.isfinite(want).sum() > 2000
+    assert (
+        main(
+            [
+                "import-carto",
+                src,
+                "-o",
+                tmp_path / "o2",
+                "--interpolate",
+                "idw",
+                "--max-distance-mm",
+                0,
+            ]
+        )
+        == 2
+    )

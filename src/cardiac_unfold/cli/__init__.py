@@ -16,6 +16,7 @@ from cardiac_unfold.errors import CardiacUnfoldError
 #: command modules, in the order they appear in ``--help``
 COMMANDS = (
     "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes", "import_carto",
+    "catheter",
 )
 
 EPILOG = """\

@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from cardiac_unfold.cli._common import formatter, write_json
-from cardiac_unfold.errors import InputFileError
+from cardiac_unfold.errors import InputFileError, OptionError
 from cardiac_unfold.mesh import write_atomic, write_mesh
 
 HELP = """\
@@ -27,6 +27,10 @@ OUTDIR (created if missing; its parent must exist) receives
   contact_force.csv      every contact-force file (force in g)
   visitag_<name>.csv     VisiTag tables (Sites: x, y, z in mm)
   import.json            study name, units, maps (counts), tags, and every file with what read it
+--interpolate nearest|idw|rbf also puts each map's mapping points (its _car.txt) onto its surface
+as point arrays bipolar_mV_points, unipolar_mV_points, lat_ms_points (NaN farther than
+--max-distance-mm, default 10 mm, from every point with a value), as mapping systems colour
+their shells; the arrays from the .mesh colours are kept as they are.
 A broken, truncated or unknown-version file is an error naming the file and line (exit 2); nothing
 is written then.
 
@@ -46,7 +50,37 @@ def add_parser(sub):
     )
     p.add_argument("export_dir", metavar="EXPORT_DIR", help="the CARTO export folder")
     p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="output folder")
+    p.add_argument(
+        "--interpolate",
+        choices=("nearest", "idw", "rbf"),
+        default=None,
+        help="also interpolate the mapping points onto each map (arrays *_points)",
+    )
+    p.add_argument(
+        "--max-distance-mm",
+        type=float,
+        default=10.0,
+        metavar="D",
+        help="--interpolate: NaN beyond D mm from every point (default 10)",
+    )
     return p
+
+
+POINT_SIGNALS = ("bipolar_mV", "unipolar_mV", "lat_ms")
+
+
+def _with_points(mesh, table, *, method: str, max_distance_mm: float):
+    """``mesh`` with the table's signals interpolated onto it (arrays ``<signal>_points``)."""
+    import numpy as np
+
+    from cardiac_unfold.mapping.points import interpolate_points
+
+    P = np.c_[table["x"], table["y"], table["z"]]
+    vals = np.c_[tuple(table[k] for k in POINT_SIGNALS)]
+    r = interpolate_points(mesh.V, P, vals, method=method, max_distance_mm=max_distance_mm)
+    return mesh.with_point_data(
+        **{f"{k}_points": r.values[:, j] for j, k in enumerate(POINT_SIGNALS)}
+    )
 
 
 def _safe(name: str) -> str:
@@ -72,9 +106,21 @@ def run(args) -> int:
         raise InputFileError(
             "OUTDIR is the export folder; inputs are never overwritten, choose another"
         )
-    ex = read_carto_export(
-        args.export_dir
-    )  # everything is read (and checked) before anything is written
+    if args.interpolate and not args.max_distance_mm > 0:
+        raise OptionError(f"--max-distance-mm {args.max_distance_mm}; expected > 0 mm")
+    # everything is read (and checked) before anything is written
+    ex = read_carto_export(args.export_dir)
+    meshes = {}
+    for name, cm in ex.maps.items():
+        m = cm.mesh
+        if args.interpolate and name in ex.points and ex.points[name].table.n_rows:
+            m = _with_points(
+                m,
+                ex.points[name].table,
+                method=args.interpolate,
+                max_distance_mm=args.max_distance_mm,
+            )
+        meshes[name] = m
     out.mkdir(exist_ok=True)
     summary = {"study": None, "maps": {}, "files": dict(ex.files)}
     if ex.study is not None:
@@ -88,14 +134,14 @@ def run(args) -> int:
         }
     for name, cm in ex.maps.items():
         fn = out / f"{_safe(name)}.vtp"
-        write_mesh(cm.mesh, fn)
+        write_mesh(meshes[name], fn)
         entry = {
             "file": fn.name,
             "n_vertices": cm.mesh.n_vertices,
             "n_triangles": cm.mesh.n_faces,
             "n_deleted_triangles": cm.n_deleted,
             "n_hidden_triangles": cm.n_hidden,
-            "point_arrays": list(cm.mesh.point_data),
+            "point_arrays": list(meshes[name].point_data),
         }
         if name in ex.points:
             cp = ex.points[name]

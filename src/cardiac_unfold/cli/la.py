@@ -150,7 +150,9 @@ def add_parser(sub):
         "--color",
         metavar="ARRAY",
         default=None,
-        help="--png: colour the map by this point array (e.g. scar, voltage); default: none",
+        help="--png: colour the map by this point array (e.g. scar, voltage); bipolar_mV,"
+        " micro_bipolar_mV, unipolar_mV and lat_ms get the clinical scales (bipolar 0.5/1.5 mV,"
+        " red low → purple high, grey no data; LAT isochrones 10 ms); default: none",
     )
     p.add_argument(
         "--name-holes",
@@ -218,6 +220,7 @@ def _needs_opening(args, mesh) -> bool:
 def run(args) -> int:
     from cardiac_unfold.cli.prepare import load_surface, open_from_args, print_loops
     from cardiac_unfold.prepare.volume import is_volume_path
+    from cardiac_unfold.render.clinical import CLINICAL_ARRAYS, plot_clinical_map
     from cardiac_unfold.unfold.la import unfold_la
     from cardiac_unfold.unfold.layout import hole_confidences, hole_names, unfold_la_standard
 
@@ -303,7 +306,19 @@ def run(args) -> int:
         if layout is not None:
             d["layout"] = layout.to_dict()
         write_json(js, d)
-    if png is not None:
+    if png is not None and args.color in CLINICAL_ARRAYS:  # voltage / LAT: clinical colours
+        with stage(f"drawing {png.name}"):
+            plot_clinical_map(
+                res.uv,
+                res.F,
+                png,
+                values=result_mesh.point_data[args.color],
+                name=args.color,
+                loops=[res.rim, *[h.vertices for h in res.holes]],
+                loop_names=["", *[n or "" for n in names]],
+                title=f"{Path(args.mesh).name}: {args.color} on the LA unfold",
+            )
+    elif png is not None:
         from cardiac_unfold.render.maps import plot_map
 
         values = result_mesh.point_data[args.color] if args.color else None

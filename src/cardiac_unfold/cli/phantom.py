@@ -16,7 +16,14 @@ examples:
   cardiac-unfold phantom la_open -o la.vtp
   cardiac-unfold phantom hemisphere --resolution 20000 -o hemi.vtp
   cardiac-unfold phantom lv -o lv.vtp && cardiac-unfold phantom rv -o rv.vtp
+  cardiac-unfold phantom carto_la -o carto_export/      # a synthetic CARTO 3 export folder:
+                                   # closed LA with bipolar/unipolar/LAT, a low-voltage patch,
+                                   # mapping points and a catheter trace (carto_la_rough: with
+                                   # zero-area and duplicate triangles and a non-manifold vertex)
 """
+
+#: phantoms written as a CARTO 3 export folder (cardiac_unfold.io.synthetic)
+CARTO_PHANTOMS = ("carto_la", "carto_la_rough")
 
 
 def add_parser(sub):
@@ -28,7 +35,8 @@ def add_parser(sub):
         description=HELP,
         formatter_class=formatter,
     )
-    p.add_argument("name", metavar="NAME", choices=PHANTOM_NAMES, help=", ".join(PHANTOM_NAMES))
+    p.add_argument("name", metavar="NAME", choices=(*PHANTOM_NAMES, *CARTO_PHANTOMS),
+                   help=", ".join((*PHANTOM_NAMES, *CARTO_PHANTOMS)))
     p.add_argument(
         "-o", "--output", required=True, metavar="FILE", help="output mesh (.vtp recommended)"
     )
@@ -47,6 +55,8 @@ def add_parser(sub):
 def run(args) -> int:
     from cardiac_unfold.phantoms import make_phantom
 
+    if args.name in CARTO_PHANTOMS:
+        return _carto(args)
     out = check_output(args.output)
     mesh = make_phantom(args.name, resolution=args.resolution, seed=args.seed)
     write_mesh(mesh, out)
@@ -57,4 +67,24 @@ def run(args) -> int:
         mv = la(closed=True, edge_mm=args.resolution or 1.5, seed=args.seed).mv
         plane = ",".join(f"{x:.3f}" for x in mv.center) + ":" + ",".join(f"{x:.4f}" for x in mv.normal)
         print(f"  its mitral valve: cardiac-unfold la {out} --labels --mv-plane={plane} -o OUT.vtp")
+    return 0
+
+
+def _carto(args) -> int:
+    from pathlib import Path
+
+    from cardiac_unfold.errors import InputFileError
+    from cardiac_unfold.io.synthetic import mapping_la, write_carto_export
+
+    out = Path(args.output)
+    if not out.parent.exists():
+        raise InputFileError(f"output folder's parent '{out.parent}' does not exist; create it first")
+    if out.exists() and not out.is_dir():
+        raise InputFileError(f"output '{out}' is a file; {args.name} writes a CARTO export folder")
+    study = mapping_la(edge_mm=args.resolution or 2.0, rough=args.name.endswith("_rough"), seed=args.seed)
+    write_carto_export(study, out)
+    faults = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in study.n_faults.items()) or "none"
+    print(f"wrote {out}/: CARTO 3 export, map 1-LA ({study.mesh.n_vertices} vertices,"
+          f" {study.mesh.n_faces} triangles; faults: {faults}), {len(study.points)} points,"
+          f" {len(study.trace)} trace positions")
     return 0

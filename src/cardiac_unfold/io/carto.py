@@ -52,6 +52,7 @@ from types import MappingProxyType
 import numpy as np
 
 from cardiac_unfold.errors import InputFileError
+from cardiac_unfold.io import read_input_bytes
 from cardiac_unfold.mesh import Mesh, write_atomic
 
 __all__ = [
@@ -133,12 +134,7 @@ def _error(path, line: int | None, msg: str) -> InputFileError:
 def _read_text(path) -> list[str]:
     """Lines of a CARTO text file without their CR/LF (UTF-8 if valid, else Latin-1)."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputFileError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputFileError(f"{path} is a folder; expected a CARTO text file") from None
+    raw = read_input_bytes(path, "a CARTO text file")
     if b"\x00" in raw:
         line = raw[: raw.index(b"\x00")].count(b"\n") + 1
         raise _error(path, line, "NUL bytes: not a CARTO text file (UTF-16 or binary?)")
@@ -666,10 +662,7 @@ def read_visitag_settings(path) -> dict[str, str]:
 # --------------------------------------------------------------------------------------- XML
 def _parse_xml(path) -> ET.Element:
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputFileError(f"{path}: no such file") from None
+    raw = read_input_bytes(path, "a CARTO XML file")
     try:
         return ET.fromstring(raw)
     except ET.ParseError as exc:

@@ -224,6 +224,23 @@ def repair(mesh: Mesh, *, keep_largest: bool = False, orient: bool = True) -> Re
             Fk = F[keep]
             comp = topology.connected_face_components(Fk, mesh.n_vertices)
             ncomp = int(comp.max()) + 1
+    # small pieces hanging on the surface by a lone vertex (a non-manifold vertex, e.g. a blob a
+    # mapping system leaves where the catheter touched) are specks too; detached specks are gone
+    ec = topology.edge_connected_components(Fk)
+    if ec.max() > 0:
+        a = np.bincount(ec, weights=geometry.face_areas(V, Fk))
+        hang = a < SPECK_AREA_FRACTION * a.sum()
+        hang[np.argmax(a)] = False
+        if hang[ec].any():
+            idx = np.flatnonzero(keep)
+            keep[idx[hang[ec]]] = False
+            actions.append(
+                f"dropped {int(hang.sum())} piece(s) of {int(hang[ec].sum())} triangle(s) hanging"
+                f" on a non-manifold vertex ({a[hang].sum():.2g} mm²)"
+            )
+            Fk = F[keep]
+            comp = topology.connected_face_components(Fk, mesh.n_vertices)
+            ncomp = int(comp.max()) + 1
     if ncomp > 1:
         if not keep_largest:
             sizes = np.bincount(comp)

@@ -1,0 +1,73 @@
+"""Clinical colour conventions on the unfold: thresholds, colours, grey for no data, isochrones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cardiac_unfold import phantoms
+from cardiac_unfold.errors import OptionError
+from cardiac_unfold.render.clinical import (
+    NO_DATA_GREY,
+    _rainbow,
+    clinical_scale,
+    draw_clinical_map,
+    plot_clinical_map,
+)
+from cardiac_unfold.unfold.la import unfold_la
+
+
+@pytest.fixture(scope="module")
+def res():
+    return unfold_la(phantoms.la(edge_mm=3.0).mesh)
+
+
+def test_scales():
+    s = clinical_scale("bipolar_mV", [0.1, 5.0])
+    assert (s.vmin, s.vmax, s.kind) == (0.5, 1.5, "bipolar")  # fixed, whatever the data
+    cm = _rainbow()
+    r, g, b, _ = cm(0.0)
+    assert r == 1.0 and g < 0.05 and b < 0.2  # low end red
+    r, g, b, _ = cm(1.0)
+    assert b > 0.9 and r > 0.4 and g < 0.05  # high end purple (red + blue)
+    assert cm.get_bad()[:3] == pytest.approx((0.62, 0.62, 0.62))
+    lat = clinical_scale("lat_ms", [np.nan, 10.0, 70.0])
+    assert (lat.vmin, lat.vmax, lat.isochrone_ms) == (10.0, 70.0, 10.0)
+    with pytest.raises(OptionError, match="no clinical colour scale for 'scar'"):
+        clinical_scale("scar", [1.0])
+    with pytest.raises(OptionError, match="bipolar thresholds 2/1 mV"):
+        clinical_scale("bipolar_mV", [1.0], low_mV=2, high_mV=1)
+
+
+def test_no_data_is_grey_and_isochrones_drawn(res, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lat = res.uv[:, 0] * 2.0  # ms: a planar wave on the map, isochrones are vertical lines
+    lat[: lat.size // 4] = np.nan
+    fig, ax = plt.subplots()
+    draw_clinical_map(ax, res.uv, res.F, lat, clinical_scale("lat_ms", lat), loops=[res.rim])
+    grey = [
+        c for c in ax.collections if list(getattr(c.get_cmap(), "colors", [])) == [NO_DATA_GREY]
+    ]
+    n_nan_tri = int((~np.isfinite(lat[res.F]).all(axis=1)).sum())
+    # every triangle touching a vertex without data is grey, and only those
+    assert len(grey) == 1 and len(grey[0].get_array()) == n_nan_tri > 0
+    from matplotlib.contour import ContourSet
+
+    cs = [c for c in ax.get_children() if isinstance(c, ContourSet)]
+    assert cs and np.all(np.diff(cs[0].levels) == 10.0)
+    plt.close(fig)
+    p = plot_clinical_map(
+        res.uv,
+        res.F,
+        tmp_path / "lat.png",
+        values=lat,
+        name="lat_ms",
+        traces=[(res.uv[:5], np.array([1, 0, 1, 0, 1], bool))],
+    )
+    assert p.stat().st_size > 10_000
+    p = plot_clinical_map(res.uv, res.F, tmp_path / "grey.png", values=None, name=None)
+    assert p.exists() and NO_DATA_GREY == "0.62"
