@@ -130,3 +130,23 @@ def test_interpolate_points_nearest_matches_brute_force(tmp_path):
         )
         == 2
     )
+
+
+@pytest.mark.parametrize("cmd", ["catheter", "import-ensite", "phantom"])
+def test_new_commands_help(cmd):
+    r = subprocess.run(
+        [sys.executable, "-m", "cardiac_unfold", cmd, "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "example" in r.stdout
+
+
+def test_phantom_carto_output_checks(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    assert main(["phantom", "carto_la", "-o", f]) == 2
+    assert "is a file" in one_error_line(capsys)
+    assert main(["phantom", "carto_la", "-o", tmp_path / "no" / "dir"]) == 2
+    assert "does not exist" in one_error_line(capsys)

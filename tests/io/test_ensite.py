@@ -161,3 +161,35 @@ def test_fuzz_never_crashes(tmp_path):
         except InputFileError:
             n_err += 1
     assert n_err > 100
+
+
+def test_cli(tmp_path, capsys, monkeypatch):
+    import json
+
+    import cardiac_unfold.cli as cli
+    from cardiac_unfold.mesh import read_mesh
+
+    monkeypatch.setattr(cli, "COMMANDS", ("import_ensite",))
+    p = write(tmp_path, DIF)
+    assert (
+        cli.main(
+            [
+                "import-ensite",
+                str(p),
+                "-o",
+                str(tmp_path / "la.vtp"),
+                "--json",
+                str(tmp_path / "la.json"),
+            ]
+        )
+        == 0
+    )
+    m = read_mesh(tmp_path / "la.vtp")
+    assert m.n_vertices == 4 and m.point_data["bipolar_mV"].tolist() == [0.1, 0.7, 1.6, 4.2]
+    assert json.loads((tmp_path / "la.json").read_text())["labels_mm"]["LSPV"] == [1.5, 2.5, 3.5]
+    capsys.readouterr()
+    bad = write(tmp_path, DIF.replace("SJM_DIF_5.0", "SJM_DIF_9"), "bad.xml")
+    assert cli.main(["import-ensite", str(bad), "-o", str(tmp_path / "b.vtp")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: bad.xml:4: unknown DIF version")
+    assert not (tmp_path / "b.vtp").exists()

@@ -16,7 +16,7 @@ from cardiac_unfold.errors import CardiacUnfoldError
 #: command modules, in the order they appear in ``--help``
 COMMANDS = (
     "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes", "import_carto",
-    "catheter",
+    "catheter", "import_ensite",
 )
 
 EPILOG = """\
@@ -28,6 +28,7 @@ examples:
   cardiac-unfold metrics la_unfold.vtp -o la_metrics/      # distortion, regions, rings: JSON/PNG/HTML
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_bullseye.vtp --png bullseye.png
   cardiac-unfold import-carto Export_Study-1/ -o carto/   # CARTO 3 maps -> .vtp, points/traces -> CSV
+  cardiac-unfold catheter la_unfold.vtp --positions carto/positions.csv -o tips.csv --png tips.png
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
 """
