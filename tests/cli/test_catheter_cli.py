@@ -62,6 +62,8 @@ def test_plane(tmp_path, unfold, capsys):
     uv = [float(r[k]) for r in rows for k in ("u", "v")]
     assert uv == pytest.approx([3, 4, 5, 5, 7, 3], abs=1e-12)  # uv = (x, y) + 1 on the plane
     assert (tmp_path / "o.png").stat().st_size > 5000
+    assert [r["side"] for r in rows] == ["", "", ""]  # a plane has no named veins
+    assert "side: not labelled" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

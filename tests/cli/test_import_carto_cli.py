@@ -43,6 +43,7 @@ def test_real_export(tmp_path, capsys):
     m = read_mesh(out / "2-Map.vtp")
     assert m.n_vertices == 2916 and m.n_faces == 5828  # NumVertex / NumTriangle of the raw text
     assert np.all(m.point_data["bipolar_mV"] == 0.027) and np.isnan(m.point_data["lat_ms"]).all()
+    np.testing.assert_array_equal(m.point_data["source_id"], np.arange(2916))
     rows = (out / "positions.csv").read_text().splitlines()
     assert len(rows) == 1 + 1515  # header + every trace row (counted in tests/io)
     assert rows[0] == "map,point_id,kind,on_annotation,file,electrode,time_ms,x,y,z"

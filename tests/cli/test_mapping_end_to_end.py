@@ -116,6 +116,17 @@ def test_catheter_trace_on_synthetic_map(tmp_path):
     want = np.where(np.arange(40) % 4 < 2, 0.5, 6.0)
     assert np.all(d <= want + 1e-3) and np.all(d >= want - 0.5)
     np.testing.assert_array_equal(contact, (want < 3).astype(int))
+    # the trace sweeps the posterior wall (+y in the phantom's LPS frame)
+    assert {r["side"] for r in rows} == {"posterior"}
+    # points off the roof (+z), the anterior wall (-y) and the left / right walls (+-x)
+    probe = tmp_path / "probe.csv"
+    probe.write_text("x,y,z\n0,0,40\n0,-40,0\n40,0,0\n-40,0,0\n")
+    assert (
+        main(["catheter", tmp_path / "un.vtp", "--positions", probe, "-o", tmp_path / "pr.csv"])
+        == 0
+    )
+    sides = [r["side"] for r in csv.DictReader((tmp_path / "pr.csv").read_text().splitlines())]
+    assert sides == ["roof", "anterior", "left", "right"]
 
 
 @pytest.mark.skipif(not EXPORT.is_dir(), reason=f"real CARTO export not found at {EXPORT}")

@@ -19,8 +19,10 @@ Place catheter positions on an LA unfold (Karim et al. 2014 §4.3).
 POS.csv has columns x,y,z (mm; any others are carried through), e.g. the positions.csv written by
 'import-carto'. OUT.csv repeats every input column and adds wall_x,wall_y,wall_z (the closest point
 of the wall, mm), distance_mm (to the wall), in_contact (1 when distance_mm <= --contact-mm),
-u,v (the place on the unfold, mm) and face (triangle index; -1 and empty values beyond
---max-distance-mm). Rows keep their order: within a trace, time order.
+u,v (the place on the unfold, mm), face (triangle index; -1 and empty values beyond
+--max-distance-mm) and side: the region of the wall point (roof, anterior, posterior, left, right,
+inferior; the frame of 'metrics' from the four named veins and the MV; empty when the unfold's
+veins are not named, e.g. an LA without --layout or zero-click names). Rows keep their order: within a trace, time order.
 
 --png draws the unfold (holes outlined and named) with each trace as a line fading from old to
 new, filled markers in contact, hollow ones off the wall, a star at the latest position; --color
@@ -35,7 +37,25 @@ example:
       --png tips.png --color bipolar_mV
 """
 
-OUT_COLUMNS = ("wall_x", "wall_y", "wall_z", "distance_mm", "in_contact", "u", "v", "face")
+OUT_COLUMNS = ("wall_x", "wall_y", "wall_z", "distance_mm", "in_contact", "u", "v", "face", "side")
+
+
+def _sides(mesh, uv, wall_xyz) -> tuple[list[str], str]:
+    """Region of each wall point (roof, anterior, posterior, left, right, inferior: Karim et al.
+    §2.2.3.4, metrics.regions' frame from the four named veins and the MV); empty names and the
+    reason when the unfold's veins are not named."""
+    from cardiac_unfold.errors import CardiacUnfoldError
+    from cardiac_unfold.metrics.regions import REGIONS, atrial_frame, find_openings, region_labels
+
+    try:
+        frame = atrial_frame(mesh.V, mesh.F, find_openings(mesh, uv))
+    except CardiacUnfoldError as exc:
+        return [""] * len(wall_xyz), " ".join(str(exc).split())
+    ok = np.isfinite(wall_xyz).all(axis=1)
+    lab = np.full(len(wall_xyz), -1)
+    if ok.any():
+        lab[ok] = region_labels(wall_xyz[ok], frame)
+    return [REGIONS[i] if i >= 0 else "" for i in lab], ""
 
 
 def add_parser(sub):
@@ -139,6 +159,8 @@ def run(args) -> int:
     mapper = CatheterMapper(mesh, contact_mm=args.contact_mm)
     t = mapper.map(X, max_distance_mm=args.max_distance_mm)
 
+    sides, why = _sides(mesh, mapper.map_.uv, t.wall_xyz)
+
     def fmt(v):
         return "" if not np.isfinite(v) else repr(float(v))
 
@@ -151,6 +173,7 @@ def run(args) -> int:
             str(int(t.in_contact[i])) if ok else "",
             *map(fmt, t.uv[i]),
             str(int(t.face[i])),
+            sides[i],
         ]
         lines.append(",".join([*r, *extra]))
     text = "\n".join(lines) + "\n"
@@ -207,4 +230,9 @@ def run(args) -> int:
         if n_ok
         else f"wrote {out}: no position within --max-distance-mm"
     )
+    if why:
+        print(f"  side: not labelled ({why})")
+    else:
+        counts = {k: sides.count(k) for k in dict.fromkeys(sides) if k}
+        print("  side: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     return 0

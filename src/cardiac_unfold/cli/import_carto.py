@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
+
 from cardiac_unfold.cli._common import formatter, write_json
 from cardiac_unfold.errors import InputFileError, OptionError
 from cardiac_unfold.mesh import write_atomic, write_mesh
@@ -120,7 +122,8 @@ def run(args) -> int:
                 method=args.interpolate,
                 max_distance_mm=args.max_distance_mm,
             )
-        meshes[name] = m
+        # the contract's source_id: each vertex's row in the .mesh (vertices are never reordered)
+        meshes[name] = m.with_point_data(source_id=np.arange(m.n_vertices, dtype=np.int64))
     out.mkdir(exist_ok=True)
     summary = {"study": None, "maps": {}, "files": dict(ex.files)}
     if ex.study is not None:

@@ -58,7 +58,12 @@ def run(args) -> int:
         )
     else:
         vol = vols[0]
-    write_mesh(vol.mesh, out)
+    import numpy as np
+
+    # the contract's source_id: each vertex's row in the file (vertices are never reordered)
+    write_mesh(
+        vol.mesh.with_point_data(source_id=np.arange(vol.mesh.n_vertices, dtype=np.int64)), out
+    )
     if js is not None:
         write_json(
             js,
