@@ -14,8 +14,10 @@ from cardiac_unfold import __version__
 from cardiac_unfold.errors import CardiacUnfoldError
 
 #: command modules, in the order they appear in ``--help``
-COMMANDS = ("info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
-            "project_image", "gaps")
+COMMANDS = (
+    "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
+    "project_image", "gaps", "import_carto", "catheter", "import_ensite",
+)
 
 EPILOG = """\
 examples:
@@ -27,6 +29,8 @@ examples:
   cardiac-unfold lv lv.vtp --rv rv.vtp -o lv_bullseye.vtp --png bullseye.png
   cardiac-unfold project-image la.vtp lge.nii.gz -o la_de.vtp --json la_de.json   # DE-MRI scar
   cardiac-unfold gaps la_unfold.vtp --json gaps.json --png gaps.png   # gaps in the PV rings
+  cardiac-unfold import-carto Export_Study-1/ -o carto/   # CARTO 3 maps -> .vtp, points/traces -> CSV
+  cardiac-unfold catheter la_unfold.vtp --positions carto/positions.csv -o tips.csv --png tips.png
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
 """
