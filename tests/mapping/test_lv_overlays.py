@@ -142,24 +142,10 @@ def test_a_lead_far_from_the_surface_is_flagged_with_its_distance(case):
     assert lm.navigation_error()["n"] == 0  # no veins: no error
 
 
-def test_navigator_maps_one_position_well_under_a_millisecond(case):
-    from cardiac_unfold.mapping.locate import bvh_available
-
-    if not bvh_available():
-        pytest.skip(
-            "numba (extra 'fast') not installed: the KD-tree path takes ~1.2 ms per position"
-        )
+def test_navigator_one_position_equals_the_batch(case):
+    # the per-position latency is a benchmark (benchmarks/bench_navigator.py), not a unit test
     ph, res, nav = case
     P = ph.lv.V[::50] + 3.0
-    for p in P[:20]:
-        nav.position(*p)  # warm-up
-    best = np.inf
-    for _ in range(3):  # best of three batches: the machine is shared
-        t0 = time.perf_counter()
-        for p in P:
-            nav.position(*p)
-        best = min(best, (time.perf_counter() - t0) / len(P))
-    assert best < 1e-3, f"{best * 1e3:.2f} ms per position"
     one = nav.position(*P[5])
     many = nav.locate(P[5:6])
     assert one["segment"] == many.segment[0] and one["u"] == pytest.approx(many.uv[0, 0])

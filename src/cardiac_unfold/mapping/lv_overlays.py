@@ -232,7 +232,7 @@ class Navigator:
 
     Build once per unfold (the compiled BVH: ~0.5 s the first time numba compiles it), then map
     one position or many: one position takes ~0.4 ms (0.08 ms the exact closest point, 0.26 ms
-    the transform; ``tests/mapping/test_lv_overlays.py`` asserts under 1 ms). Without numba
+    the transform; measured by ``benchmarks/bench_navigator.py``). Without numba
     (extra ``fast``) the KD-tree locator is used: ~1.2 ms per position. The live-navigation
     server streams catheter positions into :meth:`position`.
 
