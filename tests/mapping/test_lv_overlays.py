@@ -4,7 +4,6 @@ leads and the navigation error, against the phantom's construction."""
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
