@@ -244,6 +244,58 @@ def stage_la(out: Path, summary: dict) -> None:
                      "files": ["la/la_opened.vtp", "la/la_3d_lesion.png"]}
 
 
+def stage_la_bspline(out: Path, summary: dict) -> None:
+    """The LA phantom (opened by its labels at the known MV plane) through both engines: the
+    mesh parameterization (square, standard layout) beside the B-spline unfold (Ma et al. 2012:
+    contours, 20 x 10 surface, PV trimming, warped map), with the fit error, the folds and the
+    times; a side-by-side figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cardiac_unfold.prepare.cut import Plane, open_la
+    from cardiac_unfold.render.maps import plot_map
+    from cardiac_unfold.unfold.bspline import unfold_la_bspline
+    from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
+
+    d = out / "la_bspline"
+    d.mkdir(parents=True, exist_ok=True)
+    ph = phantoms.la(closed=True, edge_mm=1.0)
+    op = open_la(ph.mesh, labels=True, mv_plane=Plane(ph.mv.center, ph.mv.normal))
+    t0 = time.perf_counter()
+    mres, _ = unfold_la_standard(op.mesh, boundary="square")
+    t_mesh = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    bres = unfold_la_bspline(op.mesh)
+    t_bs = time.perf_counter() - t0
+    write_mesh(bres.mesh, d / "la_unfold_bspline.vtp")
+    names = hole_names(mres)
+    plot_map(mres.uv, mres.F, d / "mesh.png", loops=[mres.rim, *[h.vertices for h in mres.holes]],
+             loop_names=["", *[n or "" for n in names]], title="mesh engine (square, standard layout)")
+    loops, lnames = bres.map_loops()
+    fe = bres.fit_error_summary()
+    plot_map(bres.uv, bres.F, d / "bspline.png", values=bres.fit_error_mm, loops=loops,
+             loop_names=lnames, colorbar_label="fit error (mm)",
+             title=f"B-spline engine (warped map), fit error {fe['mean']:.2f} ± {fe['sd']:.2f} mm")
+    fig, ax = plt.subplots(1, 2, figsize=(16, 7))
+    for a, f in zip(ax, ("mesh.png", "bspline.png")):
+        a.imshow(plt.imread(d / f))
+        a.axis("off")
+    fig.suptitle("LA phantom: the two LA engines (uv in mm)")
+    fig.tight_layout()
+    fig.savefig(d / "engines.png", dpi=110)
+    plt.close(fig)
+    summary["la_bspline"] = {
+        "files": ["la_bspline/la_unfold_bspline.vtp", "la_bspline/engines.png",
+                  "la_bspline/mesh.png", "la_bspline/bspline.png"],
+        "fit_error_mm": fe,
+        "n_flipped": {"mesh": mres.n_flipped, "bspline": bres.n_flipped},
+        "seconds": {"mesh": round(t_mesh, 3), "bspline": round(t_bs, 3)},
+        "bspline": bres.to_dict() | {"trimming_curves_uv": sorted(bres.trimming)},
+    }
+
+
 def stage_la_zero_click(out: Path, summary: dict) -> None:
     """Zero-click: the closed LA phantom with its labels removed; the veins and the appendage
     found and named from the shape alone (prepare/auto.py), checked by the plausibility gate,
@@ -366,7 +418,8 @@ def stage_de_mri(out: Path, summary: dict) -> None:
     }
 
 
-STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_la_zero_click, stage_de_mri,
+STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_la_bspline, stage_la_zero_click,
+          stage_de_mri,
           stage_metrics]
 
 

@@ -160,6 +160,26 @@ def add_parser(sub):
         help="name the holes from their geometry (MV, PVs, LAA; docs/prepare.md) even when the"
         " mesh carries names; the names and their confidence go to --json",
     )
+    p.add_argument(
+        "--engine",
+        choices=("mesh", "bspline"),
+        default="mesh",
+        help="mesh: the intrinsic parameterization (default); bspline: through a trimmed B-spline"
+        " surface (Ma et al. 2012; adds point array fit_error_mm; docs/bspline.md)",
+    )
+    p.add_argument(
+        "--slice-direction",
+        metavar="X,Y,Z",
+        default=None,
+        help="--engine bspline: slicing direction (default: foot to head, from the named veins)",
+    )
+    p.add_argument(
+        "--control-points",
+        metavar="NU,NV",
+        default=None,
+        help="--engine bspline: control points of the rebuilt surface along the slicing"
+        " direction and around (default 10,20: the paper's 20 x 10)",
+    )
     g = p.add_argument_group(
         "closed LA or label volume",
         "MESH may be a closed LA surface or a label volume (.nii .nii.gz .nrrd .mha .mhd): it is"
@@ -258,6 +278,8 @@ def run(args) -> int:
         solver=args.solver,
     )
     layout = None
+    if args.engine == "bspline":
+        return _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures)
     if args.layout == "standard":
         if start is not None:
             from cardiac_unfold.errors import OptionError
@@ -361,4 +383,64 @@ def run(args) -> int:
         )
     if sys.stderr.isatty():
         print(_timing_lines(res), file=sys.stderr)
+    return 0
+
+
+def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> int:
+    """``--engine bspline``: the same outputs through a trimmed B-spline surface (docs/bspline.md)."""
+    from cardiac_unfold.errors import OptionError
+    from cardiac_unfold.prepare import gate
+    from cardiac_unfold.unfold.bspline import CONTROL_POINTS, unfold_la_bspline
+
+    direction = parse_xyz(args.slice_direction, what="--slice-direction") if args.slice_direction else None
+    cp = CONTROL_POINTS
+    if args.control_points:
+        try:
+            cp = tuple(int(x) for x in args.control_points.split(","))
+        except ValueError:
+            cp = ()
+        if len(cp) != 2:
+            raise OptionError(f"--control-points {args.control_points!r}: expected NU,NV, e.g. 24,48")
+    with stage(f"fitting a B-spline surface to {mesh.n_vertices:,} vertices"):
+        res = unfold_la_bspline(mesh, direction=direction, control_points=cp, mv_near_xyz=mv_near)
+    result_mesh = res.mesh
+    if opened is not None and "input_source_id" in result_mesh.point_data:
+        pd = dict(result_mesh.point_data)
+        pd["source_id"] = pd.pop("input_source_id")
+        result_mesh = result_mesh.replace(point_data=pd)
+    if args.color and args.color not in result_mesh.point_data:
+        raise OptionError(
+            f"--color {args.color}: no such point array; the mesh has {', '.join(result_mesh.point_data)}"
+        )
+    with stage(f"writing {out.name}"):
+        write_mesh(result_mesh, out)
+        if flat is not None:
+            write_mesh(res.flat_mesh(), flat)
+    from cardiac_unfold.anatomy import OSTIUM_CODES
+
+    inv = {c: k for k, c in OSTIUM_CODES.items()}
+    code = result_mesh.point_data.get("ostium")
+    names = [inv.get(int(code[h.vertices[0]]), "") if code is not None else "" for h in res.holes]
+    if js is not None:
+        d = {"input": str(Path(args.mesh)), "output": str(out), "flat": str(flat) if flat else None,
+             **res.to_dict(), "hole_names": names, "plausibility": gate.summary(failures)}
+        if opened is not None:
+            d["prepare"] = opened.to_dict()
+        write_json(js, d)
+    if png is not None:
+        from cardiac_unfold.render.maps import plot_map
+
+        loops, loop_names = res.map_loops()
+        with stage(f"drawing {png.name}"):
+            plot_map(res.uv, res.F, png,
+                     values=result_mesh.point_data[args.color] if args.color else res.fit_error_mm,
+                     loops=loops, loop_names=loop_names,
+                     title=f"{Path(args.mesh).name}: B-spline LA unfold (Ma et al. 2012)",
+                     colorbar_label=args.color or "fit error (mm)")
+    fe = res.fit_error_summary()
+    print(
+        f"wrote {out}: {result_mesh.n_vertices} vertices ({result_mesh.n_vertices - res.n_input} seam"
+        f" copies), {result_mesh.n_faces} triangles, {len(res.holes)} holes, {res.n_flipped} flipped;"
+        f" fit error {fe['mean']:.2f} ± {fe['sd']:.2f} mm (max {fe['max']:.2f})"
+    )
     return 0

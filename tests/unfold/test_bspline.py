@@ -1,0 +1,145 @@
+"""B-spline LA engine (Ma et al. 2012 §3): bases, fits, warped map, contract, errors."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from cardiac_unfold import phantoms
+from cardiac_unfold.errors import OptionError, TopologyError
+from cardiac_unfold.mapping.locate import UnfoldMap
+from cardiac_unfold.unfold import bspline
+from cardiac_unfold.unfold.bspline import unfold_la_bspline
+
+
+def _quiet(fn, *a, **k):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fn(*a, **k)
+
+
+def test_periodic_basis_is_a_partition_of_unity_and_reproduces_its_own_splines():
+    x = np.linspace(0, 1, 301, endpoint=False)
+    B = bspline.periodic_basis(x, 12).toarray()
+    np.testing.assert_allclose(B.sum(axis=1), 1.0, atol=1e-12)
+    # least squares of a curve that *is* a periodic spline of the space returns it exactly
+    rng = np.random.default_rng(3)
+    C = rng.normal(size=(12, 3))
+    P = B @ C
+    C2 = np.linalg.lstsq(B, P, rcond=None)[0]
+    np.testing.assert_allclose(C2, C, atol=1e-10)
+    # periodicity: x and x + 1 give the same row
+    np.testing.assert_allclose(bspline.periodic_basis(x + 1.0, 12).toarray(), B, atol=1e-12)
+
+
+def test_grid_fit_reproduces_a_surface_of_its_space():
+    rng = np.random.default_rng(5)
+    s = bspline.BSplineSurface(rng.normal(size=(7, 10, 3)))
+    u, v = np.linspace(0, 1, 40), np.arange(50) / 50
+    G = s.grid(u, v)
+    s2 = bspline.fit_surface_to_grid(G, u, v, (7, 10))
+    np.testing.assert_allclose(s2.ctrl, s.ctrl, atol=1e-9)
+    # pointwise evaluation agrees with the grid evaluation
+    uu, vv = np.meshgrid(u[::7], v[::9], indexing="ij")
+    np.testing.assert_allclose(s(uu.ravel(), vv.ravel()), G[::7, ::9].reshape(-1, 3), atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def hemi():
+    return phantoms.hemisphere(radius_mm=20.0, n_vertices=6000, seed=0)
+
+
+def test_fit_error_goes_to_zero_as_control_points_grow(hemi):
+    # the vertices lie on the sphere; the error left is the spline's approximation of the sphere
+    # plus the slicing of a piecewise-linear mesh (chords of ~1.4 mm edges: h²/8R ≈ 0.01 mm)
+    means = [_quiet(unfold_la_bspline, hemi, control_points=cp).fit_error_summary()["mean"]
+             for cp in [(4, 8), (8, 16), (16, 32)]]
+    assert means[0] > means[1] > means[2]
+    assert means[2] < 0.03, means
+
+
+def test_warped_map_keeps_lengths_on_a_surface_of_revolution(hemi):
+    r = _quiet(unfold_la_bspline, hemi)
+    R = 20.0
+    V, uv, s = r.V, r.uv, r.scale
+    # sinusoidal projection: vertical = meridian arc from the rim, horizontal = arc along the
+    # parallel from the centre meridian (both times the area scale s)
+    theta = np.arccos(np.clip(V[:, 2] / R, -1, 1))  # from the pole; the rim is the equator z = 0
+    meridian = R * (np.pi / 2 - theta)
+    rad = R * np.sin(theta)
+    # away from the pole (parallels > 5 mm in radius: the pole's cone is the fit's worst part)
+    far = rad > 5.0
+    np.testing.assert_allclose(uv[far, 1] / s, meridian[far], atol=0.15)  # fit + chord error
+    phi = np.arctan2(V[:, 1], V[:, 0])
+    ok = rad > 5.0
+    phi_c = np.angle(np.mean(np.exp(1j * (phi[ok] - uv[ok, 0] / (s * rad[ok])))))
+    dphi = np.angle(np.exp(1j * (phi - phi_c)))
+    inner = ok & (np.abs(dphi) < np.pi - 0.2)  # off the seam (its copies sit at ±π)
+    np.testing.assert_allclose(np.abs(uv[inner, 0]) / s, np.abs(rad[inner] * dphi[inner]),
+                               atol=0.25)  # 1 % of 50 mm arcs: the fit's radius error ~0.1 mm × Δφ
+    assert 0.9 < s < 1.1  # arc lengths already give nearly equal areas
+
+
+def test_round_trip_and_contract_on_the_la_phantom():
+    m = phantoms.la(edge_mm=2.0).mesh
+    r = _quiet(unfold_la_bspline, m)
+    out = r.mesh
+    n = m.n_vertices
+    np.testing.assert_array_equal(out.point_data["source_id"][:n], np.arange(n))
+    np.testing.assert_array_equal(out.V[:n], m.V)
+    np.testing.assert_array_equal(out.V[n:], m.V[out.point_data["source_id"][n:]])
+    for k in ("uv", "param", "fit_error_mm", "ostium", "autolabels"):
+        assert k in out.point_data
+    assert len(r.holes) == 5 and set(r.trimming) >= {"LSPV", "LIPV", "RSPV", "RIPV", "LAA"}
+    fe = r.fit_error_summary()
+    assert fe["mean"] < 0.5  # the issue's target (paper 0.8 ± 0.8 mm)
+    # 3D -> 2D -> 3D returns the point (exact closest points on the flattened mesh)
+    um = UnfoldMap(out.V, out.F, r.uv)
+    P = out.V[::7] + 0.0
+    uv, face, dist = um.to_uv(P)
+    back = um.to_xyz(uv).xyz
+    assert np.nanmax(np.linalg.norm(back - P, axis=1)) < 1e-6
+    # the standard orientation: left veins (LSPV, LIPV) left of the right veins
+    code = out.point_data["ostium"]
+    assert r.uv[np.isin(code, (2, 3)), 0].mean() < r.uv[np.isin(code, (4, 5)), 0].mean()
+    # seen from outside: 2D triangles keep the orientation of the outward faces
+    from cardiac_unfold.mesh import geometry
+
+    assert geometry.face_areas(r.uv, out.F).sum() > 0 or r.mirrored
+
+
+def test_a_slice_with_several_contours_is_an_error_naming_it(hemi):
+    # a dome with a crater at its pole: planes between the crater floor (z = 6 mm) and its rim
+    # (z ≈ 15.5 mm) cut the crater wall and the dome: two concentric contours, over more slices
+    # than the END_SLICES_MAX that may be left to the pole
+    V = hemi.V.copy()
+    r2 = V[:, 0] ** 2 + V[:, 1] ** 2
+    V[:, 2] -= 14.0 * np.exp(-r2 / 50.0) * (V[:, 2] / 20.0)
+    crater = hemi.replace(V=V)
+    with pytest.raises(TopologyError, match=r"slice \d+ of \d+ \(height \d+\.\d mm .* gives 2 contours"):
+        _quiet(unfold_la_bspline, crater)
+
+
+@pytest.mark.parametrize(
+    "kw, msg",
+    [
+        (dict(direction=(0, 0, 0)), "not all 0"),
+        (dict(direction=(1, np.nan, 0)), "three finite"),
+        (dict(spacing_mm=-1), "positive length"),
+        (dict(control_points=(3, 10)), "at least 4"),
+        (dict(control_points="ab"), "two integers"),
+        (dict(curve_control_points=4), "at least 8"),
+    ],
+)
+def test_bad_options(kw, msg):
+    m = phantoms.la(edge_mm=3.0).mesh
+    with pytest.raises(OptionError, match=msg):
+        unfold_la_bspline(m, **kw)
+
+
+def test_closed_mesh_is_refused():
+    m = phantoms.la(closed=True, edge_mm=3.0).mesh
+    with pytest.raises(TopologyError, match="closed"):
+        unfold_la_bspline(m)
