@@ -7,7 +7,7 @@ opened once (``prepare.cut.open_la``), then flattened by both engines in this pr
 area scaling, mean conformal distortion σ1/σ2, folded triangles, and the vein scale: each PV hole's
 perimeter on the map over its 3D perimeter (1 = true size). Then the fit error of the B-spline
 surface for several control-point counts (the trade-off), and the 100k-vertex timing (LASC b002's
-label volume contoured at 0.38 mm edges).
+label volume contoured at 0.35 mm edges: 96 890 vertices opened).
 
 Usage::
 
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
         from cardiac_unfold.prepare.volume import surface_from_labels
         from cardiac_unfold.unfold.bspline import unfold_la_bspline
 
-        m = surface_from_labels(B002 / "gt_noclip.mhd", edge_mm=0.38)
+        m = surface_from_labels(B002 / "gt_noclip.mhd", edge_mm=0.35)
         mesh = open_la(m, labels=True, mv_plane=read_mitral_plane(B002 / "mitralplane.csv")).mesh
         unfold_la_bspline(mesh)  # warm-up (imports, numba)
         t0 = time.perf_counter()

@@ -12,11 +12,13 @@ Method
    ``t = x · d`` (``spacing_mm`` apart). Each plane must give exactly one closed contour; a plane
    giving several is an error naming the slice (cut the vein that causes it at its ostium, or
    choose another ``direction``).
-   *Direction.* The paper scans head to foot. An LA opened at the MV has the valve as a boundary,
-   not as a surface, so the default direction is the **MV axis** (the rim's plane normal, into the
-   atrium): the MV rim is then the first contour itself (u = 0), needs neither a cap nor a trimming
-   curve, and the roof is the pole at u = 1. Any other ``direction`` (e.g. head-to-foot in the
-   patient frame) is accepted: the MV is then capped like the veins and both ends are poles.
+   *Direction.* Foot → head as in the paper, from the inferior to the superior veins' ostium
+   centroids (or ⊥ to the MV axis and the veins' left–right axis when the holes are unnamed).
+   When its end slices cut two vein stumps apart, or a slice inside gives several contours, the
+   direction nearest to it (tilted by 10°, 20°, 30° towards / away from the valve, then sideways)
+   whose every slice is one contour is used (``tilt_deg``); failing that, the error for the
+   head-to-foot slices. The MV is capped and trimmed like the veins unless its rim is planar and
+   perpendicular to the direction at the bottom end (then it is the first contour itself).
 2. **Curve fit** (Fig. 3B). Every contour is resampled at ``n_samples`` points evenly spaced by
    arc length from a start point on the half-plane through the contour's centroid in a fixed
    direction ``e1 ⊥ d`` (the *seam*, put on the side away from the veins, i.e. anteriorly), all
@@ -69,6 +71,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from collections.abc import Mapping
@@ -288,6 +291,12 @@ class BSplineUnfold:
         Distance from each vertex to the fitted surface.
     trimming : mapping name → (k, 2) float64
         (u, v) of each hole's ostium loop (the trimming curves).
+    direction : (3,) float64
+        Slicing direction used (unit); ``tilt_deg`` its angle from the head-to-foot default when
+        the default had to be tilted (see :func:`unfold_la_bspline`).
+    n_flipped : int
+        Folded triangles of the final map (as ``la`` counts them); ``n_folded_projection`` before
+        the local relaxation, ``n_relaxed`` the vertices it moved.
     scale : float
         Uniform factor applied to the arc-length map so 2D area = 3D area (dimensionless).
     """
@@ -313,6 +322,7 @@ class BSplineUnfold:
     control_points: tuple[int, int]
     n_folded_projection: int = 0
     n_relaxed: int = 0
+    tilt_deg: float = 0.0
     timings: Mapping[str, float] = field(default_factory=dict)
     boundary: str = "bspline"
     lam: float = 1.0
@@ -365,6 +375,7 @@ class BSplineUnfold:
                 "n_levels": self.n_levels,
                 "spacing_mm": self.spacing_mm,
                 "direction": self.direction.tolist(),
+                "tilt_from_head_to_foot_deg": self.tilt_deg,
                 "seam_direction": self.seam_direction.tolist(),
                 "mv_open_end": self.open_end,
                 "library": "scipy.interpolate (BSpline.design_matrix, make_interp_spline)",
@@ -419,8 +430,6 @@ def smooth_caps(V: np.ndarray, F: np.ndarray, loops: list[np.ndarray], *, rings:
 
     Returns ``(Vc, Fc)``: the input vertices first, then the cap vertices; the cap triangles are
     oriented like the surface (as :func:`~cardiac_unfold.unfold.boundary.hole_fans`)."""
-    from scipy.sparse.linalg import spsolve
-
     n = V.shape[0]
     newV, newF = [], []
     nxt = n
@@ -444,21 +453,29 @@ def smooth_caps(V: np.ndarray, F: np.ndarray, loops: list[np.ndarray], *, rings:
     if not newV:
         return V, F
     Vc = np.concatenate([V, *newV])
-    Fc = np.concatenate([F, *newF]).astype(np.int64)
-    m = Vc.shape[0]
-    E = topology.unique_edges(Fc)
+    capF = np.concatenate(newF).astype(np.int64)
+    Fc = np.concatenate([F, capF])
+    # the bi-Laplacian equations that involve a cap vertex are the rows of the cap vertices and of
+    # the rim vertices: assemble the graph Laplacian of the triangles around those only
+    on_rim = np.zeros(n, dtype=bool)
+    on_rim[np.concatenate(loops)] = True
+    local = np.concatenate([F[on_rim[F].any(axis=1)], capF])
+    ids, inv = np.unique(local, return_inverse=True)
+    Fl = inv.reshape(-1, 3)
+    m = ids.size
+    E = topology.unique_edges(Fl)
     A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]], np.r_[E[:, 1], E[:, 0]])),
                       shape=(m, m)).tocsr()
     A.data[:] = 1.0
-    L = sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A
-    free = np.arange(n, m)
-    rows = np.unique(L[:, free].tocoo().row)  # the equations that involve a cap vertex
+    L = (sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A).tocsr()
+    is_free = ids >= n
+    rows = np.flatnonzero(is_free | on_rim[np.minimum(ids, n - 1)] & (ids < n))
     Lr = L[rows]
-    Af, Ax = Lr[:, free].tocsc(), Lr[:, :n]
-    rhs = -(Ax @ V)
-    Vc[n:] = np.column_stack(
-        [spsolve((Af.T @ Af).tocsc(), Af.T @ rhs[:, j]) for j in range(3)]
-    )
+    Af, Ax = Lr[:, np.flatnonzero(is_free)].tocsc(), Lr[:, np.flatnonzero(~is_free)]
+    rhs = -(Ax @ V[ids[~is_free]])
+    from cardiac_unfold.unfold import solvers
+
+    Vc[ids[is_free]] = solvers.solve((Af.T @ Af).tocsr(), Af.T @ rhs, symmetric=True).X
     return Vc, Fc
 
 
@@ -659,6 +676,54 @@ def unfold_la_bspline(
     >>> res.n_flipped, res.fit_error_summary()["mean"] < 0.5
     (0, True)
     """
+    if direction is not None:
+        return _unfold(mesh, direction, spacing_mm, curve_control_points, control_points,
+                       n_samples, mv_near_xyz, strict_ends=False)
+    try:
+        return _unfold(mesh, None, spacing_mm, curve_control_points, control_points, n_samples,
+                       mv_near_xyz, strict_ends=True)
+    except (_EndsSplit, _SliceError) as first:
+        split = first
+        d0 = split.direction
+        # tilt the default direction by 10°, 20°, 30° (towards / away from the valve, then
+        # sideways) and take the first whose every slice is one contour
+        w1 = split.mv_axis - (split.mv_axis @ d0) * d0
+        w1 = _unit(w1) if np.linalg.norm(w1) > 1e-6 else _unit(np.cross(d0, [1.0, 0, 0]))
+        w2 = np.cross(d0, w1)
+        for ang in np.radians([10.0, 20.0, 30.0]):
+            for w in (w1, -w1, w2, -w2):
+                try:
+                    res = _unfold(mesh, np.cos(ang) * d0 + np.sin(ang) * w, spacing_mm,
+                                  curve_control_points, control_points, n_samples, mv_near_xyz,
+                                  strict_ends=True)
+                    return dataclasses.replace(res, tilt_deg=float(np.degrees(ang)))
+                except (_EndsSplit, _SliceError):
+                    continue
+        if isinstance(split, _SliceError):
+            # the slice of the default direction, named
+            raise TopologyError(f"{split} (so do directions tilted by up to 30 degrees)") from None
+        return _unfold(mesh, d0, spacing_mm, curve_control_points, control_points, n_samples,
+                       mv_near_xyz, strict_ends=False)
+
+
+class _SliceError(TopologyError):
+    """A slice inside the LA gives several contours (carries the direction for the retries)."""
+
+    def __init__(self, message, direction, mv_axis):
+        super().__init__(message)
+        self.direction, self.mv_axis = direction, mv_axis
+
+
+class _EndsSplit(Exception):
+    """Internal: the end slices of the default direction cut vein stumps apart (try a tilt)."""
+
+    def __init__(self, direction, mv_axis):
+        super().__init__("end slices give several contours")
+        self.direction, self.mv_axis = direction, mv_axis
+
+
+def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n_samples,
+            mv_near_xyz, *, strict_ends: bool) -> BSplineUnfold:
     t0 = time.perf_counter()
     if not isinstance(mesh, Mesh):
         raise MeshError(f"expected a cardiac_unfold Mesh; got {type(mesh).__name__}")
@@ -753,9 +818,11 @@ def unfold_la_bspline(
     counts = np.array([len(cs) for cs in found])
     single = np.flatnonzero(counts == 1)
     if single.size < 2:
-        raise TopologyError(
+        raise _SliceError(
             f"fewer than 2 of the {levels.size} slices give one contour: give another"
-            " --slice-direction or cut the veins closer to their ostia"
+            " --slice-direction or cut the veins closer to their ostia",
+            d,
+            nrm,
         )
     # the end slices may cut the stumps of two veins apart (several small contours): those are
     # left to the pole, at most END_SLICES_MAX of them per end; inside, several contours are an error
@@ -765,12 +832,16 @@ def unfold_la_bspline(
     if bad.size or (not open_end and n_drop[0] > END_SLICES_MAX) or n_drop[1] > END_SLICES_MAX \
             or (open_end and n_drop[0] > 0):
         k = int(k0 + bad[0]) if bad.size else (k0 - 1 if n_drop[0] else k1 + 1)
-        raise TopologyError(
+        raise _SliceError(
             f"slice {k + 1} of {levels.size} (height {levels[k] - t_first:.1f} mm from the"
             f" {'MV' if open_end else 'lowest point'} along the slicing direction) gives"
             f" {counts[k]} contours, expected 1: cut the vein or appendage that protrudes there at"
-            " its ostium (--pv/--cut) or give another --slice-direction"
+            " its ostium (--pv/--cut) or give another --slice-direction",
+            d,
+            nrm,
         )
+    if any(n_drop) and strict_ends:
+        raise _EndsSplit(d, nrm)
     if any(n_drop):
         warnings.warn(
             f"{n_drop[0]} slice(s) at the bottom and {n_drop[1]} at the top give several contours"
@@ -839,7 +910,10 @@ def unfold_la_bspline(
     G = surf.grid(uu, vv)
     G[:, -1] = G[:, 0]
     TV, TF, TUV = _grid_mesh(G, uu, vv, pole_u0=not open_end, pole_u1=True)
-    hit = SurfaceLocator(TV, TF).nearest(V)
+    from cardiac_unfold.mapping.locate import bvh_available
+
+    # the compiled BVH whatever the batch size: the queries are up to mm off the tessellation
+    hit = SurfaceLocator(TV, TF, backend="bvh" if bvh_available() else "kdtree").nearest(V)
     param = np.einsum("pk,pkc->pc", hit.bary, TUV[TF[hit.face]])
     fit_err = hit.distance_mm
     t_closest = time.perf_counter()
