@@ -278,6 +278,12 @@ def stage_la_bspline(out: Path, summary: dict) -> None:
     plot_map(bres.uv, bres.F, d / "bspline.png", values=bres.fit_error_mm, loops=loops,
              loop_names=lnames, colorbar_label="fit error (mm)",
              title=f"B-spline engine (warped map), fit error {fe['mean']:.2f} ± {fe['sd']:.2f} mm")
+    from cardiac_unfold.render.views import render_surface
+
+    # Ma et al. Fig. 7A: the fit error on the surface
+    render_surface(bres.mesh, d / "fit_error_3d.png", scalars="fit_error_mm",
+                   view_direction=(0, -1, 0), scalar_bar_title="fit error (mm)",
+                   title="LA phantom: B-spline fit error (posterior view, from behind)")
     fig, ax = plt.subplots(1, 2, figsize=(16, 7))
     for a, f in zip(ax, ("mesh.png", "bspline.png")):
         a.imshow(plt.imread(d / f))
@@ -288,7 +294,7 @@ def stage_la_bspline(out: Path, summary: dict) -> None:
     plt.close(fig)
     summary["la_bspline"] = {
         "files": ["la_bspline/la_unfold_bspline.vtp", "la_bspline/engines.png",
-                  "la_bspline/mesh.png", "la_bspline/bspline.png"],
+                  "la_bspline/mesh.png", "la_bspline/bspline.png", "la_bspline/fit_error_3d.png"],
         "fit_error_mm": fe,
         "n_flipped": {"mesh": mres.n_flipped, "bspline": bres.n_flipped},
         "seconds": {"mesh": round(t_mesh, 3), "bspline": round(t_bs, 3)},

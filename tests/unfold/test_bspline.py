@@ -95,6 +95,7 @@ def test_round_trip_and_contract_on_the_la_phantom():
     assert len(r.holes) == 5 and set(r.trimming) >= {"LSPV", "LIPV", "RSPV", "RIPV", "LAA"}
     fe = r.fit_error_summary()
     assert fe["mean"] < 0.5  # the target (paper 0.8 ± 0.8 mm)
+    assert r.n_flipped == 0  # the direction search picks a fold-free tilt (20° here)
     # 3D -> 2D -> 3D returns the point (exact closest points on the flattened mesh)
     um = UnfoldMap(out.V, out.F, r.uv)
     P = out.V[::7] + 0.0
@@ -143,3 +144,39 @@ def test_closed_mesh_is_refused():
     m = phantoms.la(closed=True, edge_mm=3.0).mesh
     with pytest.raises(TopologyError, match="closed"):
         unfold_la_bspline(m)
+
+
+@pytest.mark.parametrize(
+    "mesh_rel, mv_rel",
+    [
+        ("lasc2013_b002/data/mri/testing/b002/gt_noclip_mesh.vtp",
+         "lasc2013_b002/data/mri/testing/b002/mitralplane.csv"),
+        ("la_pvi_gap_nunez/data/output_example/mesh_autolabels.vtp", None),
+    ],
+    ids=["b002", "nunez"],
+)
+def test_real_atria_meet_the_fit_target_without_folds(shared_data, mesh_rel, mv_rel):
+    # the "Done when": mean fit error <= 0.5 mm at the default settings (paper 0.8 mm),
+    # no folded triangle; measured 0.37 / 0.34 mm (docs/bspline.md), so 0.5 mm leaves the margin
+    # of a different triangulation of the same atrium
+    from cardiac_unfold.mesh.io import read_mesh
+    from cardiac_unfold.prepare.cut import open_la
+    from cardiac_unfold.prepare.mitral import read_mitral_plane
+
+    mesh = read_mesh(shared_data(mesh_rel))
+    mv = read_mitral_plane(shared_data(mv_rel)) if mv_rel else None
+    opened = _quiet(open_la, mesh, labels=True, mv_plane=mv).mesh
+    r = _quiet(unfold_la_bspline, opened)
+    fe = r.fit_error_summary()
+    assert fe["mean"] <= 0.5, fe
+    assert r.n_flipped == 0
+    assert len(r.trimming) >= 5  # four PVs and the LAA trimmed
+    # the map keeps the veins near their size (the mesh engine draws them at 0.16-0.55)
+    from cardiac_unfold.mesh.topology import loop_length
+
+    seam = r.mesh.point_data["source_id"][r.n_input:]  # loops cut by the seam jump across the map
+    for h in r.holes:
+        if np.isin(h.vertices, seam).any():
+            continue
+        ratio = loop_length(np.c_[r.uv, np.zeros(len(r.uv))], h.vertices) / h.perimeter_mm
+        assert 0.6 < ratio < 1.8, ratio

@@ -17,7 +17,8 @@ Method
    When its end slices cut two vein stumps apart, or a slice inside gives several contours, the
    direction nearest to it (tilted by 10°, 20°, 30° towards / away from the valve, then sideways)
    whose every slice is one contour is used (``tilt_deg``); failing that, the error for the
-   head-to-foot slices. The MV is capped and trimmed like the veins unless its rim is planar and
+   head-to-foot slices. The same search runs when a direction's map has folded triangles: the
+   first fold-free one is kept, else the one with the fewest folds. The MV is capped and trimmed like the veins unless its rim is planar and
    perpendicular to the direction at the bottom end (then it is the first contour itself).
 2. **Curve fit** (Fig. 3B). Every contour is resampled at ``n_samples`` points evenly spaced by
    arc length from a start point on the half-plane through the contour's centroid in a fixed
@@ -291,6 +292,8 @@ class BSplineUnfold:
         Distance from each vertex to the fitted surface.
     trimming : mapping name → (k, 2) float64
         (u, v) of each hole's ostium loop (the trimming curves).
+    mv_axis : (3,) float64
+        Unit normal of the MV rim's plane, into the atrium.
     direction : (3,) float64
         Slicing direction used (unit); ``tilt_deg`` its angle from the head-to-foot default when
         the default had to be tilted (see :func:`unfold_la_bspline`).
@@ -323,6 +326,7 @@ class BSplineUnfold:
     n_folded_projection: int = 0
     n_relaxed: int = 0
     tilt_deg: float = 0.0
+    mv_axis: np.ndarray | None = None
     timings: Mapping[str, float] = field(default_factory=dict)
     boundary: str = "bspline"
     lam: float = 1.0
@@ -679,31 +683,53 @@ def unfold_la_bspline(
     if direction is not None:
         return _unfold(mesh, direction, spacing_mm, curve_control_points, control_points,
                        n_samples, mv_near_xyz, strict_ends=False)
-    try:
-        return _unfold(mesh, None, spacing_mm, curve_control_points, control_points, n_samples,
-                       mv_near_xyz, strict_ends=True)
-    except (_EndsSplit, _SliceError) as first:
-        split = first
-        d0 = split.direction
-        # tilt the default direction by 10°, 20°, 30° (towards / away from the valve, then
-        # sideways) and take the first whose every slice is one contour
-        w1 = split.mv_axis - (split.mv_axis @ d0) * d0
+    args = (spacing_mm, curve_control_points, control_points, n_samples, mv_near_xyz)
+
+    def attempt(d, tilt):
+        """(result, its warnings) or None when a slice gives several contours."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                res = _unfold(mesh, d, *args, strict_ends=True)
+            except (_EndsSplit, _SliceError) as e:
+                return e
+        return dataclasses.replace(res, tilt_deg=tilt), caught
+
+    first = attempt(None, 0.0)
+    if not isinstance(first, Exception) and first[0].n_flipped == 0:
+        best = first
+    else:
+        # directions tilted by 10°, 20°, 30° from head-to-foot (towards / away from the valve,
+        # then sideways): the first whose every slice is one contour and whose map has no fold,
+        # else the one with the fewest folds (nearest first)
+        ref = first if isinstance(first, Exception) else None
+        d0 = ref.direction if ref is not None else first[0].direction
+        mv = ref.mv_axis if ref is not None else first[0].mv_axis
+        w1 = mv - (mv @ d0) * d0
         w1 = _unit(w1) if np.linalg.norm(w1) > 1e-6 else _unit(np.cross(d0, [1.0, 0, 0]))
         w2 = np.cross(d0, w1)
-        for ang in np.radians([10.0, 20.0, 30.0]):
+        best = None if ref is not None else first
+        for ang in (10.0, 20.0, 30.0):
             for w in (w1, -w1, w2, -w2):
-                try:
-                    res = _unfold(mesh, np.cos(ang) * d0 + np.sin(ang) * w, spacing_mm,
-                                  curve_control_points, control_points, n_samples, mv_near_xyz,
-                                  strict_ends=True)
-                    return dataclasses.replace(res, tilt_deg=float(np.degrees(ang)))
-                except (_EndsSplit, _SliceError):
+                a = np.radians(ang)
+                got = attempt(np.cos(a) * d0 + np.sin(a) * w, ang)
+                if isinstance(got, Exception):
                     continue
-        if isinstance(split, _SliceError):
-            # the slice of the default direction, named
-            raise TopologyError(f"{split} (so do directions tilted by up to 30 degrees)") from None
-        return _unfold(mesh, d0, spacing_mm, curve_control_points, control_points, n_samples,
-                       mv_near_xyz, strict_ends=False)
+                if best is None or got[0].n_flipped < best[0].n_flipped:
+                    best = got
+                if best[0].n_flipped == 0:
+                    break
+            if best is not None and best[0].n_flipped == 0:
+                break
+        if best is None:
+            if isinstance(ref, _SliceError):
+                # the slice of the default direction, named
+                raise TopologyError(f"{ref} (so do directions tilted by up to 30 degrees)") from None
+            return _unfold(mesh, d0, *args, strict_ends=False)
+    res, caught = best
+    for w in caught:
+        warnings.warn(w.message, w.category, stacklevel=2)
+    return res
 
 
 class _SliceError(TopologyError):
@@ -1023,6 +1049,7 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
         curve_control_points=cc,
         control_points=(nu, nv),
         n_folded_projection=n_fold0,
+        mv_axis=nrm,
         n_relaxed=n_moved,
         timings=timings,
     )
