@@ -63,6 +63,8 @@ def test_closed_la_is_opened_first(tmp_path):
     (["--control-points", "7"], "--control-points"),
     (["--control-points", "3,3"], "at least 4"),
     (["--slice-direction", "0,0,0"], "not all 0"),
+    (["--boundary", "disc"], "--boundary apply to --engine mesh only"),
+    (["--lambda", "0.5", "--start", "0,0,0"], "--lambda, --start apply to --engine mesh only"),
 ])
 def test_bad_options_are_one_error_line(la_file, tmp_path, capsys, opt, msg):
     path, _ = la_file
@@ -71,3 +73,10 @@ def test_bad_options_are_one_error_line(la_file, tmp_path, capsys, opt, msg):
         raise SystemExit(rc)
     assert e.value.code == 2
     assert msg in one_error_line(capsys)
+
+
+def test_bspline_options_with_the_mesh_engine_are_an_error(la_file, tmp_path, capsys):
+    path, _ = la_file
+    rc = cli.main(["la", str(path), "-o", str(tmp_path / "u.vtp"), "--control-points", "10,20"])
+    assert rc == 2
+    assert "apply to --engine bspline only" in one_error_line(capsys)

@@ -278,6 +278,7 @@ def run(args) -> int:
         solver=args.solver,
     )
     layout = None
+    _check_engine_options(args)
     if args.engine == "bspline":
         return _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures)
     if args.layout == "standard":
@@ -384,6 +385,25 @@ def run(args) -> int:
     if sys.stderr.isatty():
         print(_timing_lines(res), file=sys.stderr)
     return 0
+
+
+def _check_engine_options(args) -> None:
+    """Options of one engine given to the other are errors, not silently ignored."""
+    from cardiac_unfold.errors import OptionError
+
+    if args.engine == "bspline":
+        given = [name for name, on in (
+            ("--boundary", args.boundary != "square"), ("--lambda", args.lam != 1.0),
+            ("--method", args.method != "desbrun"), ("--start", args.start is not None),
+            ("--view", args.view != "epi"), ("--solver", args.solver != "auto"),
+            ("--layout", args.layout not in (None, "standard"))) if on]
+        if given:
+            raise OptionError(
+                f"{', '.join(given)} apply to --engine mesh only; the B-spline map's shape and"
+                " orientation come from the surface (docs/bspline.md): drop them"
+            )
+    elif args.slice_direction is not None or args.control_points is not None:
+        raise OptionError("--slice-direction and --control-points apply to --engine bspline only")
 
 
 def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> int:
