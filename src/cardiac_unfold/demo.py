@@ -394,8 +394,23 @@ def stage_de_mri(out: Path, summary: dict) -> None:
     }
 
 
+def stage_live(out: Path, summary: dict) -> None:
+    """`cardiac-unfold serve` on the square LA unfold for a few seconds: 20 positions replayed
+    over OpenIGTLink on 127.0.0.1, the state read back, the server stopped (docs/live.md)."""
+    from cardiac_unfold.live.smoke import smoke
+    from cardiac_unfold.mesh import read_mesh
+
+    unfold = out / "la" / "la_unfold_square.vtp"
+    V = read_mesh(unfold).V
+    state = smoke(unfold, V[:: max(1, len(V) // 20)][:20] + 1.0)
+    (out / "live").mkdir(exist_ok=True)
+    write_json(out / "live" / "state.json", state)
+    summary["live"] = {"received": state["devices"]["demo"]["received"],
+                       "dropped": state["dropped"], "files": ["live/state.json"]}
+
+
 STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_la_zero_click, stage_de_mri,
-          stage_metrics]
+          stage_metrics, stage_live]
 
 
 def main(argv: list[str] | None = None) -> int:

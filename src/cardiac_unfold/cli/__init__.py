@@ -15,7 +15,7 @@ from cardiac_unfold.errors import CardiacUnfoldError
 
 #: command modules, in the order they appear in ``--help``
 COMMANDS = ("info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
-            "project_image", "gaps")
+            "project_image", "gaps", "serve", "replay")
 
 EPILOG = """\
 examples:
