@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import platform
 import re
 import subprocess
@@ -86,26 +87,34 @@ async def network(http: int, port: int, args) -> dict:
                     break
                 if msg.type != aiohttp.WSMsgType.TEXT:
                     break
-                now = time.perf_counter()
+                now, wall = time.perf_counter(), time.time()
                 for p in json.loads(msg.data)["positions"]:
-                    got.setdefault(p["device"], []).append((int(p["x"]), now))
+                    got.setdefault(p["device"], []).append((int(p["x"]), now, wall, p["t"]))
 
         # 2. latency at 100/s
         n = args.latency_n
         sent = np.empty(n)
+        sent_wall = np.empty(n)
         recv_task = asyncio.ensure_future(receive("lat", n, time.perf_counter() + n / 100 + 30))
         t0 = time.perf_counter()
         for k in range(n):
             due = t0 + k / 100.0
             await asyncio.sleep(max(0.0, due - time.perf_counter()))
-            sent[k] = time.perf_counter()
+            sent[k], sent_wall[k] = time.perf_counter(), time.time()
             writer.write(igtl.encode_transform("lat", (k, 0.0, 10.0)))
             await writer.drain()
         await recv_task
-        lat = np.array([t - sent[k] for k, t in got["lat"]]) * 1e3
+        lat = np.array([t - sent[k] for k, t, *_ in got["lat"]]) * 1e3
+        # where the time goes: the server stamps t (wall clock, same machine) when it maps the
+        # position; send → mapped, and mapped → received by the WebSocket client
+        to_srv = np.array([ts - sent_wall[k] for k, _, _, ts in got["lat"]]) * 1e3
+        to_ws = np.array([w - ts for _, _, w, ts in got["lat"]]) * 1e3
+        pq = lambda a: [round(float(x), 3) for x in np.percentile(a, [50, 99])]  # noqa: E731
         out["latency"] = {"sent": n, "received": len(lat), "rate_hz": 100,
                           "ms_p50_p99_max": [round(float(x), 3) for x in
-                                             (*np.percentile(lat, [50, 99]), lat.max())]}  # fmt: skip
+                                             (*np.percentile(lat, [50, 99]), lat.max())],
+                          "send_to_mapped_ms_p50_p99": pq(to_srv),
+                          "mapped_to_ws_ms_p50_p99": pq(to_ws)}  # fmt: skip
 
         # 3. sustained, paced then flat out
         for label, rate in (("paced", args.sustained_rate), ("flat_out", None)):
@@ -123,7 +132,7 @@ async def network(http: int, port: int, args) -> dict:
             t_sent = time.perf_counter() - t0
             await recv_task
             t_all = time.perf_counter() - t0
-            seq = [k for k, _ in got[dev]]
+            seq = [k for k, *_ in got[dev]]
             out[label] = {"sent": n, "received_ws": len(seq), "in_order": seq == sorted(seq),
                           "lost": n - len(set(seq)), "send_rate_per_s": round(n / t_sent),
                           "end_to_end_rate_per_s": round(len(seq) / t_all)}  # fmt: skip
@@ -138,11 +147,17 @@ def main():
     ap.add_argument("--sustained-n", type=int, default=20000)
     ap.add_argument("--sustained-rate", type=float, default=2000.0)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--nice", type=int, default=0,
+                    help="run server and benchmark at this niceness (negative needs root): shows"
+                    " how much of the tail is the scheduler")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as td:
         unfold = args.unfold or make_unfold(Path(td))
         res = {"machine": f"{platform.machine()} {platform.python_version()}",
                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}  # fmt: skip
+        if args.nice:
+            os.nice(args.nice)
+            res["nice"] = args.nice
         res["in_process"] = in_process(unfold)
         proc = subprocess.Popen([sys.executable, "-m", "cardiac_unfold", "serve", str(unfold),
                                  "--igtl-port", "0", "--http-port", "0"],

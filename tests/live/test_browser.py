@@ -9,13 +9,17 @@ from __future__ import annotations
 
 import os
 import shutil
+import socket
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cardiac_unfold.live import igtl
 from cardiac_unfold.mapping.locate import UnfoldMap
 from cardiac_unfold.mesh import read_mesh, write_mesh
 
@@ -119,3 +123,23 @@ def test_markers_follow_a_replayed_trace(serve, la_unfold, browser, tmp_path):
         shot = os.environ.get("CARDIAC_UNFOLD_SCREENSHOT")
         page.screenshot(path=shot or str(tmp_path / "live.png"))
         assert Path(shot or tmp_path / "live.png").stat().st_size > 10_000
+
+        # responsive under a stream: 300 positions at 100/s while the page keeps drawing frames
+        n0 = page.evaluate("window.cu.updates")
+
+        def burst():
+            with socket.create_connection(("127.0.0.1", srv.igtl_port), timeout=10) as sk:
+                for k in range(300):
+                    sk.sendall(igtl.encode_transform("burst", P[k % 10]))
+                    time.sleep(0.01)
+
+        th = threading.Thread(target=burst)
+        th.start()
+        frames = page.evaluate("""() => new Promise(done => {
+            let n = 0; const t0 = performance.now();
+            const f = () => { n++; performance.now() - t0 < 2000 ? requestAnimationFrame(f) : done(n); };
+            requestAnimationFrame(f); })""")
+        th.join(30)
+        page.wait_for_function(f"window.cu.updates >= {n0 + 300}", timeout=30_000)
+        # headless chromium draws at 60 frames/s; at least half of them on this shared machine
+        assert frames >= 60, f"{frames} frames in 2 s while positions streamed"

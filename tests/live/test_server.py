@@ -34,7 +34,7 @@ def test_state_is_the_published_shape_and_exact(serve, la_unfold):
     want = um.to_uv(P)
     with serve(la_unfold) as srv:
         assert srv.state() == {"devices": {}, "dropped": 0, "ignored": 0, "unknown": 0,
-                               "kind": "la"}  # fmt: skip
+                               "ws_skipped": 0, "kind": "la"}  # fmt: skip
         _send(srv.igtl_port, igtl.encode_transform("cath1", P[0], t=100.25),
               igtl.encode_position("cath2", P[1]), igtl.encode_point("lead", P[2]),
               igtl.encode_transform("cath1", P[0]))  # fmt: skip
@@ -238,3 +238,34 @@ def test_bullseye_state_has_the_segment(serve, lv_unfold):
         assert srv.state()["kind"] == "lv"
     assert d["segment"] == seg[i] and d["distance_mm"] < 1e-4  # float32 of a vertex
     np.testing.assert_allclose([d["u"], d["v"]], mesh.point_data["bullseye"][i], atol=1e-5)
+
+
+def test_a_stalled_websocket_client_does_not_stall_the_others(serve, la_unfold):
+    """A client that never reads (a frozen tab): the others still get every position."""
+    import aiohttp
+
+    n = 30_000  # ~9 MB of updates: far beyond the stalled socket's buffers + WS_BACKLOG (1 MB)
+
+    async def go(srv):
+        stalled = socket.socket()
+        stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        stalled.connect(("127.0.0.1", srv.http_port))
+        stalled.sendall(b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
+                        b"Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                        b"Sec-WebSocket-Version: 13\r\n\r\n")  # fmt: skip
+        got = 0
+        async with aiohttp.ClientSession() as s, s.ws_connect(srv.url + "/ws") as ws:
+            await ws.receive(timeout=5)
+            stream = b"".join(igtl.encode_transform("fast", (k, 0, 0)) for k in range(n))
+            await asyncio.to_thread(_send, srv.igtl_port, stream)
+            end = time.monotonic() + 60
+            while got < n and time.monotonic() < end:
+                msg = await ws.receive(timeout=30)
+                got += len(json.loads(msg.data)["positions"])
+        stalled.close()
+        return got
+
+    with serve(la_unfold) as srv:
+        assert asyncio.run(go(srv)) == n
+        s = srv.state()
+        assert s["devices"]["fast"]["received"] == n and s["ws_skipped"] > 0

@@ -38,6 +38,8 @@ __all__ = ["LiveServer", "ServerOptions"]
 STATIC = Path(__file__).with_name("static")
 #: largest WebSocket message accepted from a client (bytes)
 WS_MAX_MSG = 1 << 20
+#: bytes waiting unsent to one WebSocket client beyond which its updates are skipped
+WS_BACKLOG = 1 << 20
 #: reconnect delays of --igtl-connect (s): doubles up to the last
 RECONNECT_S = (0.2, 0.4, 0.8, 1.6, 2.0)
 
@@ -64,7 +66,9 @@ class LiveServer:
         self.ignored = 0
         self.unknown = 0
         self._unknown_seen: set[str] = set()
-        self._ws: set = set()
+        self._ws: dict = {}  # WebSocket → its transport (to see a client that stopped reading)
+        #: updates not sent to a WebSocket client that has more than WS_BACKLOG bytes unread
+        self.ws_skipped = 0
         self._peers: set[asyncio.StreamWriter] = set()
         self._decoders: list[igtl.StreamDecoder] = []
         self._map_json = json.dumps(mapper.view.to_json()).encode()
@@ -147,17 +151,24 @@ class LiveServer:
             "dropped": self.total_dropped,
             "ignored": self.ignored + sum(d.ignored for d in self._decoders),
             "unknown": self.unknown,
+            "ws_skipped": self.ws_skipped,
             "kind": self.mapper.kind,
         }
 
     async def _send(self, ws, text: str) -> None:
         if ws.closed:
-            self._ws.discard(ws)
+            self._ws.pop(ws, None)
+            return
+        tr = self._ws.get(ws)
+        if tr is not None and tr.get_write_buffer_size() > WS_BACKLOG:
+            # a client that stopped reading (a frozen tab) must not stall everyone's positions:
+            # it misses updates until it catches up (the next ones carry the latest state)
+            self.ws_skipped += 1
             return
         try:
             await ws.send_str(text)
         except (ConnectionError, RuntimeError):
-            self._ws.discard(ws)
+            self._ws.pop(ws, None)
 
     # ------------------------------------------------------------------------- OpenIGTLink
     async def _pump(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
@@ -211,6 +222,15 @@ class LiveServer:
                 n += 1
         return n
 
+    @staticmethod
+    async def _close_ws(ws, transport) -> None:
+        """Close a WebSocket, waiting at most 0.5 s for a client that has stopped reading."""
+        try:
+            await asyncio.wait_for(ws.close(), 0.5)
+        except (TimeoutError, ConnectionError, RuntimeError):
+            if transport is not None:
+                transport.abort()
+
     # ------------------------------------------------------------------------- HTTP
     def _app(self):
         from aiohttp import WSMsgType, web
@@ -254,7 +274,12 @@ class LiveServer:
             # no permessage-deflate: zlib per message costs latency, positions are ~300 bytes
             ws = web.WebSocketResponse(max_msg_size=WS_MAX_MSG, heartbeat=None, compress=False)
             await ws.prepare(request)
-            self._ws.add(ws)
+            tr = request.transport
+            if tr is not None:
+                # sends block (drain) only above the high-water mark: keep it far above the
+                # backlog at which a slow client's updates are skipped, so nothing ever blocks
+                tr.set_write_buffer_limits(high=8 * WS_BACKLOG)
+            self._ws[ws] = tr
             await ws.send_str(json.dumps({"type": "state", **self.state()}))
             try:
                 async for msg in ws:
@@ -265,7 +290,7 @@ class LiveServer:
                     elif msg.type == WSMsgType.ERROR:
                         break
             finally:
-                self._ws.discard(ws)
+                self._ws.pop(ws, None)
             return ws
 
         app = web.Application(client_max_size=WS_MAX_MSG)
@@ -333,15 +358,23 @@ class LiveServer:
             igtl_server.close()
             for w in list(self._peers):
                 w.close()
-            for ws in list(self._ws):
-                await ws.close()
+            await asyncio.gather(*(self._close_ws(ws, tr) for ws, tr in list(self._ws.items())))
             await igtl_server.wait_closed()
+            await runner.shutdown()
             await runner.cleanup()
             self._log(f"stopped (dropped {self.total_dropped})")
 
 
 def serve_forever(mapper: LiveMapper, opts: ServerOptions) -> None:
     """Run until SIGINT or SIGTERM, then shut down cleanly."""
+
+    import gc
+
+    # the objects made while loading (VTK, pyvista, the mesh, aiohttp) never die: moved out of
+    # the collector's reach, a full collection no longer walks them (tens of ms, once in a while,
+    # on some position's latency)
+    gc.collect()
+    gc.freeze()
 
     async def main():
         stop = asyncio.Event()
