@@ -16,7 +16,7 @@ from cardiac_unfold.errors import CardiacUnfoldError
 #: command modules, in the order they appear in ``--help``
 COMMANDS = (
     "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
-    "project_image", "gaps", "import_carto", "catheter", "import_ensite",
+    "project_image", "gaps", "import_carto", "catheter", "import_ensite", "serve", "replay",
 )
 
 EPILOG = """\
