@@ -219,7 +219,7 @@ def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8
     loops = boundary_loops(mesh.F, mesh.n_vertices)
     if not loops:
         return None
-    from cardiac_unfold.unfold.boundary import hole_fans
+    from cardiac_unfold.mesh.geometry import hole_fans
 
     n = mesh.n_vertices
     centres, fans = hole_fans(np.asarray(mesh.V), loops)

@@ -25,7 +25,7 @@ import numpy as np
 
 from cardiac_unfold.errors import TopologyError
 from cardiac_unfold.mesh import geometry
-from cardiac_unfold.mesh.geometry import loop_centroid
+from cardiac_unfold.mesh.geometry import hole_fans, loop_centroid  # hole_fans: re-exported
 
 BOUNDARIES = ("square", "disc")
 
@@ -135,41 +135,6 @@ def default_start(V: np.ndarray, F: np.ndarray, loop: np.ndarray, *, areas=None)
     if np.linalg.norm(d) > 1e-6 * max(radius, np.finfo(float).tiny):
         return int(np.argmax(R @ d))
     return int(np.argmax((R * R).sum(axis=1)))
-
-
-def hole_fans(V: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Temporary fillings: one virtual vertex per loop at its centroid and a triangle fan to it.
-
-    The fan triangles traverse each loop edge against the loop's direction, so they are oriented
-    like the surface and the filled mesh is a consistently oriented topological disc (given that
-    the holes were its only other boundaries). A planar hole that is star-shaped with respect to
-    its centroid is filled without overlap, which keeps linear precision on flat meshes.
-
-    Parameters
-    ----------
-    V : (n, 3) float64, mm
-    loops : list of (k_i,) int64
-        Boundary loops in surface orientation (as returned by
-        :func:`cardiac_unfold.mesh.topology.boundary_loops`).
-
-    Returns
-    -------
-    centres : (h, 3) float64, mm
-        Virtual vertices; they get indices ``n, n + 1, ...`` in the filled mesh.
-    fans : (Σ k_i, 3) int64
-        Fan triangles ``(loop[i+1], loop[i], centre)``.
-    """
-    n = V.shape[0]
-    if not loops:
-        return np.empty((0, 3)), np.empty((0, 3), dtype=np.int64)
-    centres = np.array([loop_centroid(V, lp) for lp in loops])
-    fans = np.concatenate(
-        [
-            np.stack([np.roll(lp, -1), lp, np.full(lp.size, n + h)], axis=1)
-            for h, lp in enumerate(loops)
-        ]
-    )
-    return centres, fans.astype(np.int64)
 
 
 @dataclass(frozen=True)
