@@ -323,8 +323,8 @@ def ring_for_point(mesh: Mesh, finder, point, *, name: str, max_distance_mm: flo
     """
     p = np.asarray(point, dtype=np.float64).reshape(-1)
     V, F = np.asarray(mesh.V), np.asarray(mesh.F)
-    seed = int(finder._tree.query(p)[1])
-    if np.linalg.norm(V[seed] - p) > max_distance_mm:
+    seed, offset = finder.nearest_vertex(p)
+    if offset > max_distance_mm:
         return finder.find(p, name=name, max_distance_mm=max_distance_mm), "point"  # raises
     tips, rings = candidates if candidates is not None else protrusion_rings(mesh, finder)[:2]
     at_seed = (F == seed).any(axis=1)

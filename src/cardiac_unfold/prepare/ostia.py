@@ -238,6 +238,11 @@ class OstiumFinder:
         self._normals = vertex_normals(self.V, self.F)
         self._tree = cKDTree(self.V)
 
+    def nearest_vertex(self, point) -> tuple[int, float]:
+        """The surface vertex nearest a point and its distance (mm)."""
+        off, v = self._tree.query(np.asarray(point, dtype=np.float64).reshape(3))
+        return int(v), float(off)
+
     def distance(self, vertex: int) -> np.ndarray:
         """Geodesic (heat-method) distance in mm from one vertex to every vertex."""
         d = np.asarray(self._solver.compute_distance(int(vertex)), dtype=np.float64)
