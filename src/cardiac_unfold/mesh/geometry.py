@@ -140,16 +140,64 @@ def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None)
     return (A[:, None] * tri_centroids).sum(axis=0) / max(A.sum(), np.finfo(float).tiny)
 
 
-def flipped_faces(uv: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Folded triangles of a 2D map ``uv (n, 2)``: ``(m,) bool``, True where the triangle's
-    orientation is against the map's majority (the sign of the total signed area, so a map
-    mirrored as a whole has no folds). Triangles of (numerically) zero 2D area, below 1e-14 of
-    the mean, are not counted: they have no orientation."""
-    a2 = face_areas(uv, F)
-    m = max(F.shape[0], 1)
-    tot = float(np.abs(a2).sum())
-    sign = 1.0 if a2.sum() >= 0 else -1.0
-    return (a2 * sign < 0) & (np.abs(a2) > 1e-14 * tot / m)
+#: A 2D triangle whose |signed area| is at most this fraction of the mean |area| is degenerate:
+#: it has no orientation, so it is neither a fold nor counted as one. Relative, so it means the
+#: same in mm or on the unit square. Why 1e-12: the rounding error of a signed area computed
+#: from coordinates of size L for a triangle of edge h is about eps·L·h, i.e. eps·sqrt(m) of the
+#: mean area over m triangles (2e-13 at a million triangles); 1e-12 stays above rounding up to
+#: ~2e7 triangles, whereas 1e-14 (used before) was below it from ~4 000 triangles on.
+DEGENERATE_REL_AREA = 1e-12
+
+
+def degenerate_faces_2d(uv: np.ndarray, F: np.ndarray, *, areas: np.ndarray | None = None) -> np.ndarray:
+    """Triangles of (numerically) zero area in a 2D map ``uv (n, 2)``: ``(m,) bool``, True where
+    ``|signed area| <= DEGENERATE_REL_AREA × mean |signed area|``. ``areas``: the signed 2D
+    areas (:func:`face_areas` of ``uv``) when already computed."""
+    a2 = face_areas(uv, F) if areas is None else np.asarray(areas)
+    m = max(a2.shape[0], 1)
+    mean = float(np.abs(a2).sum()) / m
+    return np.abs(a2) <= DEGENERATE_REL_AREA * max(mean, np.finfo(float).tiny)
+
+
+def flipped_faces(
+    uv: np.ndarray, F: np.ndarray, *, orientation: float | None = None, areas: np.ndarray | None = None
+) -> np.ndarray:
+    """Folded triangles of a 2D map ``uv (n, 2)``: ``(m,) bool``. The one definition of a flip,
+    used by every unfold's ``n_flipped`` and by :mod:`cardiac_unfold.metrics.distortion`.
+
+    A triangle is flipped when its signed area is against the map's orientation and it is not
+    degenerate (:func:`degenerate_faces_2d`: zero area has no orientation). The map's orientation
+    is ``orientation`` (+1 counter-clockwise, -1 clockwise) or, by default, the sign of the total
+    signed area, so a map mirrored as a whole (the endocardial view) has no folds. For a map of a
+    disc whose boundary is drawn as a simple closed curve (every unfold here: the rim fixed to a
+    square or a circle), the total signed area is the area the rim encloses minus the holes'
+    (Green's theorem), so the default is the boundary's orientation, however many triangles fold.
+
+    ``areas``: the signed 2D areas (:func:`face_areas` of ``uv``) when already computed.
+    """
+    a2 = face_areas(uv, F) if areas is None else np.asarray(areas)
+    if orientation is None:
+        orientation = 1.0 if a2.sum() >= 0 else -1.0
+    return (a2 * orientation < 0) & ~degenerate_faces_2d(uv, F, areas=a2)
+
+
+def unit(v, *, what: str | None = None, error: type[Exception] = ValueError) -> np.ndarray:
+    """``v`` scaled to unit length (along the last axis; rows of an ``(k, d)`` array each).
+
+    A zero (or non-finite) vector becomes zeros, unless ``what`` names it: then it is an error
+    ``error(f"{what} ... is not a non-zero direction")`` (for directions given by a user)."""
+    a = np.asarray(v, dtype=np.float64)
+    n = np.linalg.norm(a, axis=-1, keepdims=True)
+    ok = np.isfinite(n) & (n > 1e-300)
+    if what is not None and not ok.all():
+        raise error(f"{what} {np.asarray(v).tolist()!r} is not a non-zero, finite direction")
+    return np.divide(a, n, out=np.zeros_like(a), where=ok)
+
+
+def polygon_signed_area(P: np.ndarray) -> float:
+    """Signed area (shoelace) of a closed 2D polygon ``P (k, 2)``, positive when counter-clockwise."""
+    x, y = P[:, 0], P[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
 def nearest_on_segments(P: np.ndarray, A: np.ndarray, B: np.ndarray):

@@ -376,11 +376,9 @@ def distortion(V, F, uv) -> Distortion:
     J = triangle_jacobians(V, F, uv)
     s1, s2 = singular_values_2x2(J)
     det = s1 * s2
-    # the majority orientation: the sign of the total signed area of the Jacobians (a map drawn
-    # for the view from inside is mirrored as a whole; that is not a fold)
-    sign = 1.0 if np.nansum(det * a3) >= 0 else -1.0
-    degenerate2 = np.abs(a2) <= 1e-14 * tot2 / max(F.shape[0], 1)
-    flipped = (det * sign < 0) & ~degenerate2 & np.isfinite(det)
+    # a fold is the one definition of geometry.flipped_faces (as every unfold's n_flipped): the
+    # 2D orientation against that of the whole map, zero-area triangles excepted
+    flipped = geometry.flipped_faces(uv, F, areas=a2)
     s2a = np.abs(s2)
     with np.errstate(divide="ignore", invalid="ignore"):
         conformal = np.where(s2a > 0, s1 / s2a, np.inf)

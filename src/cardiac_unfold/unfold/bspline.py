@@ -980,7 +980,7 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
     n_fold0 = int(geometry.flipped_faces(xy, F2).sum())
     xy, n_moved = untangle(xy, F2, bnd)
     flipped = geometry.flipped_faces(xy, F2)
-    deg = np.abs(a2) <= 1e-14 * tot2 / max(F2.shape[0], 1)
+    deg = geometry.degenerate_faces_2d(xy, F2)
     n_flip, n_deg = int(flipped.sum()), int(deg.sum())
     if n_flip:
         warnings.warn(

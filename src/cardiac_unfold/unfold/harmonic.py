@@ -43,8 +43,9 @@ from cardiac_unfold.mesh import geometry
 from cardiac_unfold.unfold import solvers, weights
 
 #: a triangle whose signed 2D area is below −this × the mean |area| is a fold (relative, so that
-#: the test does not depend on the size of the domain; zero-area triangles are not folds)
-FOLD_REL_AREA = 1e-12
+#: the test does not depend on the size of the domain; zero-area triangles are not folds): the
+#: one threshold of :func:`cardiac_unfold.mesh.geometry.degenerate_faces_2d`
+FOLD_REL_AREA = geometry.DEGENERATE_REL_AREA
 #: rounds of the local repair (each grows the re-solved region by one ring); measured need: 2
 MAX_REPAIR_ROUNDS = 8
 
@@ -116,8 +117,8 @@ def folded(uv: np.ndarray, F: np.ndarray, *, degenerate: bool = False) -> np.nda
     """Boolean (m,): triangles whose 2D orientation is against the positive one (folds), and
     with ``degenerate`` also those of (numerically) zero area."""
     a = geometry.face_areas(uv, F)
-    tol = FOLD_REL_AREA * max(float(np.abs(a).mean()), np.finfo(float).tiny)
-    return a <= tol if degenerate else a < -tol
+    out = geometry.flipped_faces(uv, F, orientation=1.0, areas=a)
+    return out | geometry.degenerate_faces_2d(uv, F, areas=a) if degenerate else out
 
 
 @dataclass(frozen=True)

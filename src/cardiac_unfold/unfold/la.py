@@ -103,7 +103,7 @@ VIEWS = ("epi", "endo")
 #: a --start / --mv-near point farther than this from the rim is taken for a mistake (mm)
 LANDMARK_TOLERANCE_MM = 20.0
 #: a 2D triangle whose |area| is below this fraction of the mean |area| counts as degenerate
-DEGENERATE_REL_AREA = 1e-12
+DEGENERATE_REL_AREA = geometry.DEGENERATE_REL_AREA
 
 
 # ---------------------------------------------------------------------------------------------
@@ -788,9 +788,8 @@ def unfold_la(
     a2 = geometry.face_areas(uv, F)
     tot2 = float(np.abs(a2).sum())
     scale = float(np.sqrt(tot3 / tot2)) if tot2 > 0 else 1.0
-    degenerate = np.abs(a2) <= DEGENERATE_REL_AREA * tot2 / max(F.shape[0], 1)
-    n_deg = int(degenerate.sum())
-    n_flip = int(((a2 < 0) & ~degenerate).sum())
+    n_deg = int(geometry.degenerate_faces_2d(uv, F, areas=a2).sum())
+    n_flip = int(geometry.flipped_faces(uv, F, areas=a2).sum())  # the one definition of a fold
     uv = uv * scale
     mirror = (orientation == "inward") != (view == "endo")
     if mirror:
