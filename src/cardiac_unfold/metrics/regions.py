@@ -9,14 +9,15 @@ order of preference:
 1. ``named`` — names and 3D centroids (a JSON sidecar, :func:`read_ostia_json`, e.g. the one of
    ``cardiac-unfold prepare --json``, or a phantom's ostia): each name goes to the hole with the
    nearest centroid (optimal one-to-one assignment);
-2. the ``ostium`` point array that ``cardiac-unfold prepare`` writes on loop vertices
-   (:data:`cardiac_unfold.anatomy.OSTIUM_CODES`), carried into the unfold by ``la``;
-3. the ``autolabels`` array (LASC convention 76 RIPV, 77 RSPV, 78 LIPV, 79 LSPV, 37 LAA): the most
-   common label on the triangles touching the hole; when two holes get the same vein the larger
-   keeps the name (the other is reported as a defect);
-4. ``left_dir`` and ``superior_dir`` — the patient's left and superior directions in the mesh's
+2. ``left_dir`` and ``superior_dir`` — the patient's left and superior directions in the mesh's
    coordinates — for exactly four holes with perimeter ≥ ``min_perimeter_mm``
-   (:func:`name_pv_holes_by_position`).
+   (:func:`name_pv_holes_by_position`), unless the mesh's own labels name the four veins;
+3. otherwise the one rule that ``la`` names its holes by
+   (:func:`cardiac_unfold.prepare.hole_names.name_holes`): the ``ostium`` point array that
+   ``cardiac-unfold prepare`` writes on loop vertices (:data:`cardiac_unfold.anatomy.OSTIUM_CODES`),
+   else the ``autolabels`` ring label (LASC convention 76 RIPV, 77 RSPV, 78 LIPV, 79 LSPV,
+   37 LAA), the longer hole keeping a repeated name; when these do not name the four veins, the
+   holes' geometry (:mod:`cardiac_unfold.prepare.naming`).
 
 Regions (Karim et al. 2014, §2.2.3.4: roof, anterior, posterior, left, right)
 -----------------------------------------------------------------------------
@@ -67,7 +68,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -78,6 +79,7 @@ from cardiac_unfold.anatomy import LASC_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import InputFileError, LandmarkError, OptionError, TopologyError
 from cardiac_unfold.mesh import geometry, topology
 from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.prepare.hole_names import name_holes
 from cardiac_unfold.metrics.geodesic import (
     DistanceComparison,
     ExactGeodesics,
@@ -351,31 +353,24 @@ def find_openings(
     rim = loops[rim_i]
     plab = mesh.point_data.get("autolabels")
     clab = mesh.cell_data.get("autolabels")
-    ost = mesh.point_data.get("ostium")
-    raw = []
-    codes = []
-    for i, lp in enumerate(loops):
-        if i == rim_i:
-            continue
-        raw.append(
-            dict(
-                vertices=lp,
-                centroid_mm=geometry.loop_centroid(V, lp),
-                perimeter_mm=topology.loop_length(V, lp),
-                label=ring_label(F, lp, point_labels=plab, cell_labels=clab),
-            )
+    raw = [
+        Opening(
+            name=None,
+            vertices=lp,
+            centroid_mm=geometry.loop_centroid(V, lp),
+            perimeter_mm=topology.loop_length(V, lp),
+            label=ring_label(F, lp, point_labels=plab, cell_labels=clab),
         )
-        if ost is not None:
-            u, cnt = np.unique(np.asarray(ost)[lp], return_counts=True)
-            codes.append(int(u[np.argmax(cnt)]))
-    if codes:
-        for h, c in zip(raw, codes):
-            h["_code"] = c
-    raw.sort(key=lambda h: -h["perimeter_mm"])
-    codes = [h.pop("_code", 0) for h in raw]
+        for i, lp in enumerate(loops)
+        if i != rim_i
+    ]
+    raw.sort(key=lambda h: -h.perimeter_mm)
     names: list[str | None] = [None] * len(raw)
     notes: list[str] = []
     naming = "none"
+    # without a sidecar: the one rule of prepare.hole_names (as 'la' names its holes), unless
+    # the stored names are incomplete and the patient directions are given
+    auto = None if named else name_holes(mesh, rim, raw)
     if named:
         naming = "sidecar"
         keys = [k for k in named if k in OPENING_NAMES]
@@ -386,7 +381,7 @@ def find_openings(
             )
         if keys:
             Cn = np.array([np.asarray(named[k], dtype=np.float64) for k in keys])
-            Ch = np.array([h["centroid_mm"] for h in raw])
+            Ch = np.array([h.centroid_mm for h in raw])
             cost = np.linalg.norm(Cn[:, None, :] - Ch[None, :, :], axis=2)
             r, c = linear_sum_assignment(cost)
             for a, b in zip(r, c):
@@ -397,26 +392,11 @@ def find_openings(
                         " coordinates (mm, the mesh's frame)"
                     )
                 names[b] = keys[a]
-    elif any(c in OSTIUM_NAMES for c in codes):
-        naming = "ostium"
-        for i, c in enumerate(codes):
-            nm = OSTIUM_NAMES.get(c)
-            if nm is not None and nm not in names:
-                names[i] = nm
-    elif any(h["label"] in LASC_CODES for h in raw):
-        naming = "autolabels"
-        for i, h in enumerate(raw):  # longest first: the larger hole keeps a repeated name
-            nm = LASC_CODES.get(h["label"])
-            if nm is not None and nm not in names:
-                names[i] = nm
-            elif nm is not None:
-                notes.append(
-                    f"hole {i} ({h['perimeter_mm']:.1f} mm) is also labelled {nm}; kept unnamed"
-                    " (a defect)"
-                )
-    elif left_dir is not None and superior_dir is not None:
+    elif (left_dir is not None and superior_dir is not None
+          and not (auto.source in ("ostium", "autolabels")
+                   and all(v in auto.names for v in PV_NAMES))):
         naming = "position"
-        cand = [i for i, h in enumerate(raw) if h["perimeter_mm"] >= min_perimeter_mm]
+        cand = [i for i, h in enumerate(raw) if h.perimeter_mm >= min_perimeter_mm]
         if len(cand) != 4:
             raise LandmarkError(
                 f"naming veins by position needs exactly 4 holes of perimeter >="
@@ -424,24 +404,15 @@ def find_openings(
                 " (--ostia)"
             )
         nm = name_pv_holes_by_position(
-            [raw[i]["centroid_mm"] for i in cand], left_dir=left_dir, superior_dir=superior_dir
+            [raw[i].centroid_mm for i in cand], left_dir=left_dir, superior_dir=superior_dir
         )
         for i, n in zip(cand, nm):
             names[i] = n
     else:
-        # nothing names them: the holes' own geometry (prepare/naming.py, as la --layout does)
-        from cardiac_unfold.prepare.naming import name_openings
-
-        cand = [i for i, h in enumerate(raw) if h["perimeter_mm"] >= min_perimeter_mm]
-        if len(cand) >= 3:
-            naming = "geometry"
-            got = name_openings(geometry.loop_centroid(V, rim),
-                                [raw[i]["centroid_mm"] for i in cand])
-            for i, o in zip(cand, got):
-                names[i] = o.name if o.name in OPENING_NAMES else None
-            notes.append("holes named from their geometry (right-handed frame assumed):"
-                         + ", ".join(f" {o.name} {o.confidence:.2f}" for o in got))
-    holes = tuple(Opening(name=n, **h) for n, h in zip(names, raw))
+        naming = auto.source
+        names = [n if n in OPENING_NAMES else None for n in auto.names]
+        notes.extend(auto.notes)
+    holes = tuple(replace(h, name=n) for n, h in zip(names, raw))
     unnamed = [i for i, h in enumerate(holes) if h.name is None]
     if unnamed and naming != "none":
         notes.append(f"{len(unnamed)} hole(s) without a name: {unnamed}")

@@ -36,43 +36,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cardiac_unfold.anatomy import LASC_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError
 from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh
 from cardiac_unfold.mesh.topology import loop_length
-
-VEINS = ("LSPV", "LIPV", "RSPV", "RIPV")
-_CODE_NAMES = {v: k for k, v in OSTIUM_CODES.items()}
-
-
-def _stored_names(unfold) -> list[str | None]:
-    """Names carried by the mesh: the ``ostium`` code most common on each hole, else the hole's
-    ``autolabels`` ring label (LASC convention)."""
-    pd = unfold.mesh.point_data
-    names: list[str | None] = []
-    for h in unfold.holes:
-        name = None
-        if "ostium" in pd:
-            codes = np.asarray(pd["ostium"])[h.vertices].astype(np.int64)
-            codes = codes[codes > 0]
-            if codes.size:
-                name = _CODE_NAMES.get(int(np.bincount(codes).argmax()))
-        if name is None and h.label is not None:
-            name = LASC_NAMES.get(int(h.label))
-        names.append(name if name not in ("body", "DEFECT", "MV") else None)
-    return names
+from cardiac_unfold.prepare.hole_names import (  # noqa: F401  (MIN_OPENING_PERIMETER_MM re-exported)
+    MIN_OPENING_PERIMETER_MM,
+    VEINS,
+    name_holes,
+)
 
 
-#: Holes shorter than this are defects, not openings, when holes are named from their geometry
-#: (the same bound as the opening's ``fill_holes_below_mm``).
-MIN_OPENING_PERIMETER_MM = 15.0
-
-
-_GEOMETRIC_CACHE: dict = {}
+def _names_and_confidence(unfold, geometry: bool, mirrored_frame: bool):
+    r = name_holes(unfold.mesh, unfold.rim, unfold.holes, geometry=geometry,
+                   mirrored_frame=mirrored_frame)
+    return list(r.names), list(r.confidences)
 
 
 def geometric_names(unfold, *, mirrored_frame: bool = False):
-    """Name the holes of an unfold from their geometry (:mod:`cardiac_unfold.prepare.naming`).
+    """Name the holes of an unfold from their geometry (:mod:`cardiac_unfold.prepare.hole_names`).
 
     Returns
     -------
@@ -80,55 +61,19 @@ def geometric_names(unfold, *, mirrored_frame: bool = False):
         Name and confidence per hole (``(None, 0.0)`` for small defects), or None when the holes
         cannot be named (fewer than three openings besides the MV).
     """
-    import hashlib
-
-    from cardiac_unfold.mesh.geometry import loop_centroid
-    from cardiac_unfold.prepare.auto import find_appendage
-    from cardiac_unfold.prepare.naming import name_openings
-
-    # the names depend on the 3D surface only: one search per surface (a layout unfolds the same
-    # mesh several times)
-    key = (hashlib.sha1(np.ascontiguousarray(unfold.V).tobytes()).hexdigest(),
-           hashlib.sha1(np.ascontiguousarray(unfold.F).tobytes()).hexdigest(), bool(mirrored_frame))
-    if key in _GEOMETRIC_CACHE:
-        return _GEOMETRIC_CACHE[key]
-    if len(_GEOMETRIC_CACHE) > 8:
-        _GEOMETRIC_CACHE.clear()
-    idx = [i for i, h in enumerate(unfold.holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
-    C = np.array([h.centroid_mm for i, h in enumerate(unfold.holes) if i in idx]).reshape(-1, 3)
-    # an appendage kept on the surface (a lobe, not a hole) tells left from right, and that every
-    # hole is a vein
-    laa = find_appendage(unfold.mesh)
-    try:
-        named = name_openings(loop_centroid(unfold.V, unfold.rim), C, mirrored_frame=mirrored_frame,
-                              appendage=None if laa is None else laa.centroid)
-    except LandmarkError:
-        _GEOMETRIC_CACHE[key] = None
-        return None
-    out: list = [(None, 0.0)] * len(unfold.holes)
-    for i, o in zip(idx, named):
-        out[i] = (o.name, o.confidence)
-    _GEOMETRIC_CACHE[key] = out
-    return out
-
-
-def _names_and_confidence(unfold, geometry: bool, mirrored_frame: bool):
-    stored = _stored_names(unfold)
-    if not geometry and all(v in stored for v in VEINS):
-        return stored, [1.0 if n else 0.0 for n in stored]
-    geo = geometric_names(unfold, mirrored_frame=mirrored_frame)
-    if geo is None:
-        return stored, [1.0 if n else 0.0 for n in stored]
-    return [g[0] for g in geo], [g[1] for g in geo]
+    r = name_holes(unfold.mesh, unfold.rim, unfold.holes, geometry=True,
+                   mirrored_frame=mirrored_frame)
+    return list(zip(r.names, r.confidences)) if r.source == "geometry" else None
 
 
 def hole_names(unfold, *, geometry: bool = False, mirrored_frame: bool = False) -> list[str | None]:
     """Name of each hole of an :class:`~cardiac_unfold.unfold.la.LAUnfold` (``None`` if unknown).
 
-    From the ``ostium`` point array of an opened LA (the code most common on the hole's
+    The one rule of :func:`cardiac_unfold.prepare.hole_names.name_holes` (also used by the
+    metrics): from the ``ostium`` point array of an opened LA (the code most common on the hole's
     vertices), else from the hole's ``autolabels`` ring label (LASC convention); when these do not
     name the four veins (an LA opened by another tool), or with ``geometry=True``, from the
-    holes' geometry (:func:`geometric_names`)."""
+    holes' geometry."""
     return _names_and_confidence(unfold, geometry, mirrored_frame)[0]
 
 
