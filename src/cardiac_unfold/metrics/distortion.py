@@ -375,7 +375,6 @@ def distortion(V, F, uv) -> Distortion:
         raise MeshError("the map has zero total 2D area (all uv points collinear or equal)")
     J = triangle_jacobians(V, F, uv)
     s1, s2 = singular_values_2x2(J)
-    det = s1 * s2
     # a fold is the one definition of geometry.flipped_faces (as every unfold's n_flipped): the
     # 2D orientation against that of the whole map, zero-area triangles excepted
     flipped = geometry.flipped_faces(uv, F, areas=a2)

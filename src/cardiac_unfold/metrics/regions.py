@@ -79,7 +79,6 @@ from cardiac_unfold.anatomy import LASC_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import InputFileError, LandmarkError, OptionError, TopologyError
 from cardiac_unfold.mesh import geometry, topology
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.prepare.hole_names import name_holes
 from cardiac_unfold.metrics.geodesic import (
     DistanceComparison,
     ExactGeodesics,
@@ -90,6 +89,7 @@ from cardiac_unfold.metrics.geodesic import (
     have_exact,
     ratio_summary,
 )
+from cardiac_unfold.prepare.hole_names import name_holes
 from cardiac_unfold.unfold.boundary import rim_plane_normal, ring_label
 
 PV_NAMES = ("LSPV", "LIPV", "RSPV", "RIPV")
