@@ -52,6 +52,7 @@ from cardiac_unfold.anatomy import LASC_LABELS, OSTIUM_CODES
 from cardiac_unfold.errors import OptionError
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import face_areas, signed_volume
+from cardiac_unfold.mesh.geometry import unit as _unit
 from cardiac_unfold.mesh.topology import (
     boundary_loops,
     connected_face_components,
@@ -145,11 +146,6 @@ def _rng(seed) -> np.random.Generator:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
         raise OptionError(f"seed={seed!r}; expected a non-negative integer")
     return np.random.default_rng(int(seed))
-
-
-def _unit(v) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64)
-    return v / np.linalg.norm(v)
 
 
 def _frozen(a, dtype=np.float64) -> np.ndarray:

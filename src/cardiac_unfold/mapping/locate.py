@@ -55,7 +55,7 @@ from scipy.spatial import cKDTree
 
 from cardiac_unfold.errors import MeshError, OptionError, require
 from cardiac_unfold.mapping.transfer import interpolate
-from cardiac_unfold.mesh.core import Mesh, as_faces, as_points, as_vertices
+from cardiac_unfold.mesh.core import Mesh, as_faces, as_points, as_uv, as_vertices
 from cardiac_unfold.mesh.geometry import face_areas, flipped_faces
 
 __all__ = [
@@ -184,30 +184,6 @@ class XYZMapping:
 
 # ------------------------------------------------------------------------------------------------
 # validation helpers
-def _as_uv(uv, n: int, name: str = "uv") -> np.ndarray:
-    try:
-        uv = np.asarray(uv, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"{name} is not numeric: {exc}; expected an (n, 2) array") from exc
-    if uv.ndim == 2 and uv.shape[1] == 3 and uv.shape[0] and np.all(uv[:, 2] == uv[0, 2]):
-        uv = uv[:, :2]  # VTK often stores 2D coordinates with a constant third component
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise MeshError(
-            f"{name} has shape {uv.shape}; expected (n, 2) map coordinates, one row per vertex"
-        )
-    if uv.shape[0] != n:
-        raise MeshError(f"{name} has {uv.shape[0]} rows but the mesh has {n} vertices")
-    bad = ~np.isfinite(uv).all(axis=1)
-    if bad.any():
-        idx = np.flatnonzero(bad)
-        raise MeshError(
-            f"{name} has {idx.size} vertices with NaN or inf map coordinates"
-            f" (first: {idx[:5].tolist()});"
-            " every vertex of the unfold needs a 2D position"
-        )
-    return np.ascontiguousarray(uv)
-
-
 def _check_max_distance(max_distance_mm) -> float:
     if max_distance_mm is None:
         return np.inf
@@ -775,7 +751,7 @@ class PlanarLocator:
             n = int(np.shape(uv)[0]) if np.ndim(uv) == 2 else -1
         except (TypeError, ValueError):
             n = -1
-        uv = _as_uv(uv, n if n >= 0 else 0)
+        uv = as_uv(uv, n if n >= 0 else 0)
         F = as_faces(F, n)
         if not (tol >= 0):
             raise OptionError(f"tol={tol!r}; expected a small non-negative number such as 1e-12")
@@ -975,7 +951,7 @@ class UnfoldMap:
         F = as_faces(F, V.shape[0])
         self.V = V
         self.F = F
-        self.uv = _as_uv(uv, V.shape[0])
+        self.uv = as_uv(uv, V.shape[0])
 
     @classmethod
     def from_mesh(cls, mesh: Mesh, uv_array: str | None = "uv") -> UnfoldMap:
@@ -999,7 +975,7 @@ class UnfoldMap:
                 return cls(
                     mesh.V,
                     mesh.F,
-                    _as_uv(mesh.point_data[name], mesh.n_vertices, f"point array '{name}'"),
+                    as_uv(mesh.point_data[name], mesh.n_vertices, name=f"point array '{name}'"),
                 )
         have = ", ".join(mesh.point_data) or "none"
         want = " or ".join(f"'{n}'" for n in names)

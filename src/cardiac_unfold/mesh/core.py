@@ -55,6 +55,40 @@ def as_vertices(V, *, name: str = "V") -> np.ndarray:
     return V
 
 
+def as_uv(uv, n: int, *, name: str = "uv") -> np.ndarray:
+    """Validate and return a 2D map as a C-contiguous ``(n, 2) float64`` array (mm), one position
+    per vertex. A constant third column (how VTK often stores 2D coordinates) is dropped.
+
+    The one validation of maps (metrics, point location, the unfold file).
+
+    Raises
+    ------
+    MeshError
+        Non-numeric, wrong shape or row count, or rows with NaN/inf.
+    """
+    try:
+        a = np.asarray(uv, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{name} is not numeric: {exc}; expected an ({n}, 2) array in mm") from exc
+    if a.ndim == 2 and a.shape[1] == 3 and a.shape[0] and np.all(a[:, 2] == a[0, 2]):
+        a = a[:, :2]  # VTK often stores 2D coordinates with a constant third component
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise MeshError(
+            f"{name} has shape {a.shape}; expected (n, 2) map coordinates, one row per vertex"
+        )
+    if a.shape[0] != n:
+        raise MeshError(f"{name} has {a.shape[0]} rows but the mesh has {n} vertices; expected"
+                        f" ({n}, 2), one 2D map position per vertex (mm)")
+    bad = ~np.isfinite(a).all(axis=1)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise MeshError(
+            f"{name} has {idx.size} vertices with NaN or inf map coordinates"
+            f" (first: {idx[:5].tolist()}); every vertex needs a finite 2D position"
+        )
+    return np.ascontiguousarray(a)
+
+
 def as_faces(F, n_vertices: int, *, name: str = "F") -> np.ndarray:
     """Validate and return triangles as a C-contiguous ``(m, 3) int64`` array.
 

@@ -116,6 +116,15 @@ def signed_volume(V: np.ndarray, F: np.ndarray, ref=None) -> float:
     return float(np.einsum("ij,ij->i", a, _cross(b, c)).sum() / 6.0)
 
 
+def segment_centroid(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Centroid of the segments ``A[j]–B[j]`` as a wire (each weighted by its length), ``(d,)``;
+    the mean of the end points when every segment has zero length."""
+    ln = np.linalg.norm(B - A, axis=1)
+    if ln.sum() <= 0:
+        return A.mean(axis=0)
+    return ((A + B) * 0.5 * ln[:, None]).sum(axis=0) / ln.sum()
+
+
 def loop_centroid(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     """Centroid of a closed polyline (each edge weighted by its length), ``(3,)`` mm.
 
@@ -123,11 +132,7 @@ def loop_centroid(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     loop it lies in the loop's plane.
     """
     P = V[loop]
-    Q = np.roll(P, -1, axis=0)
-    ln = np.linalg.norm(Q - P, axis=1)
-    if ln.sum() <= 0:
-        return P.mean(axis=0)
-    return ((P + Q) * 0.5 * ln[:, None]).sum(axis=0) / ln.sum()
+    return segment_centroid(P, np.roll(P, -1, axis=0))
 
 
 def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None) -> np.ndarray:
@@ -181,17 +186,23 @@ def flipped_faces(
     return (a2 * orientation < 0) & ~degenerate_faces_2d(uv, F, areas=a2)
 
 
-def unit(v, *, what: str | None = None, error: type[Exception] = ValueError) -> np.ndarray:
-    """``v`` scaled to unit length (along the last axis; rows of an ``(k, d)`` array each).
+def unit(v, *, what: str | None = None, error: type[Exception] = ValueError, dim: int = 3,
+         hint: str = "give a non-zero direction") -> np.ndarray:
+    """``v`` scaled to unit length (along the last axis: each row of a ``(k, d)`` array).
 
-    A zero (or non-finite) vector becomes zeros, unless ``what`` names it: then it is an error
-    ``error(f"{what} ... is not a non-zero direction")`` (for directions given by a user)."""
+    The one normalisation of the package. A zero or non-finite vector becomes zeros, unless
+    ``what`` names it (a direction a user gave): then it must be ``dim`` finite numbers of
+    non-zero length, else ``error("{what} [...] has zero length ...; {hint}")``."""
     a = np.asarray(v, dtype=np.float64)
+    if what is not None:
+        a = a.ravel()
+        n = float(np.linalg.norm(a)) if a.shape == (dim,) and np.isfinite(a).all() else 0.0
+        if not n > 1e-12:
+            raise error(f"{what} {np.asarray(v).tolist()!r} has zero length or is not {dim} finite"
+                        f" numbers; {hint}")
+        return a / n
     n = np.linalg.norm(a, axis=-1, keepdims=True)
-    ok = np.isfinite(n) & (n > 1e-300)
-    if what is not None and not ok.all():
-        raise error(f"{what} {np.asarray(v).tolist()!r} is not a non-zero, finite direction")
-    return np.divide(a, n, out=np.zeros_like(a), where=ok)
+    return np.divide(a, n, out=np.zeros_like(a), where=np.isfinite(n) & (n > 1e-12))
 
 
 def polygon_signed_area(P: np.ndarray) -> float:

@@ -47,7 +47,7 @@ import numpy as np
 
 from cardiac_unfold.errors import MeshError
 from cardiac_unfold.mesh import geometry, topology
-from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
+from cardiac_unfold.mesh.core import Mesh, as_faces, as_uv, as_vertices
 
 #: quantiles reported by :func:`summarize` (per cent)
 PERCENTILES = (5, 25, 50, 75, 95)
@@ -67,22 +67,6 @@ CELL_ARRAYS = {
     "distortion_face_sigma_min": "smallest singular value sigma2 (stretch, mm/mm)",
     "distortion_face_flipped": "1 where the triangle is folded (orientation against the map's)",
 }
-
-
-def _as_uv(uv, n: int) -> np.ndarray:
-    try:
-        uv = np.asarray(uv, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"uv is not numeric: {exc}; expected an (n, 2) array in mm") from exc
-    if uv.ndim != 2 or uv.shape != (n, 2):
-        raise MeshError(f"uv has shape {uv.shape}; expected ({n}, 2), one 2D point per vertex (mm)")
-    if not np.isfinite(uv).all():
-        bad = np.flatnonzero(~np.isfinite(uv).all(axis=1))
-        raise MeshError(
-            f"uv has {bad.size} vertices with NaN or inf (first: {bad[:5].tolist()}); every vertex"
-            " needs a finite 2D position"
-        )
-    return uv
 
 
 def triangle_jacobians(V: np.ndarray, F: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -367,7 +351,7 @@ def distortion(V, F, uv) -> Distortion:
     """
     V = as_vertices(V)
     F = as_faces(F, V.shape[0])
-    uv = _as_uv(uv, V.shape[0])
+    uv = as_uv(uv, V.shape[0])
     a3 = geometry.face_areas(V, F)
     a2 = geometry.face_areas(uv, F)  # signed, CCW positive
     tot2 = float(np.abs(a2).sum())

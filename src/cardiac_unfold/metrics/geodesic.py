@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from cardiac_unfold.errors import InputFileError, LandmarkError, MeshError, OptionError, require
 from cardiac_unfold.mesh import geometry
 from cardiac_unfold.mesh.core import as_faces, as_vertices
-from cardiac_unfold.unfold import solvers
+from cardiac_unfold.unfold import solvers, weights
 
 METHODS = ("heat", "exact")
 
@@ -95,12 +95,9 @@ class HeatGeodesics:
         area = geometry.face_areas(V, F)
         if not (area > 0).any():
             raise MeshError("every triangle has zero area; the mesh is degenerate")
-        # cotangent Laplacian (positive semi-definite): w_ij = (cot a + cot b) / 2
-        i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-        j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
-        w = 0.5 * cot.T.ravel()
-        W = sp.csr_matrix((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n))
-        self.L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+        # cotangent Laplacian (positive semi-definite): w_ij = (cot a + cot b) / 2, the one
+        # kernel of unfold.weights (which sums cot a + cot b) halved
+        self.L = (0.5 * weights.laplacian(n, F, weights.cotangent_weights(V, F, cot=cot))).tocsr()
         self.mass = np.bincount(F.ravel(), np.repeat(area / 3.0, 3), n)
         self.h = float(geometry.edge_lengths(V, F).mean())
         self.t = float(t_coef) * self.h**2

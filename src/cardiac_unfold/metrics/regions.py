@@ -192,14 +192,6 @@ class AtrialOpenings:
         }
 
 
-def _unit(v, what: str) -> np.ndarray:
-    a = np.asarray(v, dtype=np.float64).ravel()
-    n = np.linalg.norm(a) if a.shape == (3,) and np.isfinite(a).all() else 0.0
-    if not n > 0:
-        raise LandmarkError(f"{what} {v!r} is not a non-zero 3D direction")
-    return a / n
-
-
 def name_pv_holes_by_position(centroids, *, left_dir, superior_dir) -> list[str]:
     """Name four pulmonary-vein holes from their positions.
 
@@ -229,8 +221,8 @@ def name_pv_holes_by_position(centroids, *, left_dir, superior_dir) -> list[str]
         raise LandmarkError(f"expected 4 vein centroids (4, 3) in mm; got shape {C.shape}")
     from cardiac_unfold.prepare.naming import best_pairing
 
-    left = _unit(left_dir, "left_dir")
-    sup = _unit(superior_dir, "superior_dir")
+    left = geometry.unit(left_dir, what="left_dir", error=LandmarkError)
+    sup = geometry.unit(superior_dir, what="superior_dir", error=LandmarkError)
     (p, q), _ = best_pairing(C)
     if C[list(p)].mean(axis=0) @ left < C[list(q)].mean(axis=0) @ left:
         p, q = q, p
@@ -293,12 +285,7 @@ def read_ostia_json(path) -> dict[str, np.ndarray]:
 
 
 def _outer_loop(uv: np.ndarray, loops: list[np.ndarray]) -> int:
-    areas = []
-    for lp in loops:
-        P = uv[lp]
-        Q = np.roll(P, -1, axis=0)
-        areas.append(abs(0.5 * float((P[:, 0] * Q[:, 1] - Q[:, 0] * P[:, 1]).sum())))
-    return int(np.argmax(areas))
+    return int(np.argmax([abs(geometry.polygon_signed_area(uv[lp])) for lp in loops]))
 
 
 def find_openings(

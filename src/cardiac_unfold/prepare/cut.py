@@ -49,7 +49,13 @@ from cardiac_unfold.anatomy import LASC_LABELS, OPENING_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh.checks import degenerate_faces, repair
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import area_centroid, face_areas, face_normals, loop_centroid
+from cardiac_unfold.mesh.geometry import (
+    area_centroid,
+    face_areas,
+    face_normals,
+    loop_centroid,
+    polygon_signed_area,
+)
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.mesh.topology import (
     EdgeTopology,
@@ -359,8 +365,7 @@ def fill_hole(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     c = P.mean(axis=0)
     _, U = np.linalg.eigh((P - c).T @ (P - c))
     Q = np.stack([(P - c) @ U[:, 2], (P - c) @ U[:, 1]], axis=1)  # the loop's best-fit plane
-    area2 = np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])
-    if area2 < 0:
+    if polygon_signed_area(Q) < 0:
         Q[:, 1] = -Q[:, 1]
     idx = list(range(k))
     tris = []

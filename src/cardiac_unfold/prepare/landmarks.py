@@ -14,16 +14,13 @@ import numpy as np
 
 from cardiac_unfold.anatomy import OPENING_NAMES
 from cardiac_unfold.errors import OptionError
+from cardiac_unfold.mesh.geometry import unit
 
 __all__ = ["Plane", "parse_named_point", "parse_named_plane"]
 
 
 def _unit(v) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64).reshape(3)
-    n = float(np.linalg.norm(v))
-    if not np.isfinite(n) or n < 1e-12:
-        raise OptionError(f"normal {v.tolist()} has zero length; give a direction NX,NY,NZ")
-    return v / n
+    return unit(v, what="normal", error=OptionError, hint="give a direction NX,NY,NZ")
 
 
 @dataclass(frozen=True, eq=False)

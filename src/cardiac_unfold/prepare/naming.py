@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cardiac_unfold.errors import LandmarkError
+from cardiac_unfold.mesh.geometry import unit as _unit
 
 __all__ = ["OpeningName", "name_openings", "best_pairing", "SCALES_MM"]
 
@@ -92,11 +93,6 @@ class OpeningName:
 def _conf(margin: float, scale: float) -> float:
     m = max(0.0, float(margin))
     return m / (m + scale)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v / n if n > 1e-12 else v * 0.0
 
 
 def best_pairing(C: np.ndarray):

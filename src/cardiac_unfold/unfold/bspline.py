@@ -87,6 +87,7 @@ from cardiac_unfold.anatomy import OSTIUM_CODES
 from cardiac_unfold.errors import MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh import geometry, topology
 from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.mesh.geometry import unit as _unit
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.unfold.boundary import Hole, loop_centroid, ring_label
 from cardiac_unfold.unfold.la import LAUnfold
@@ -185,11 +186,6 @@ def fit_surface_to_grid(G: np.ndarray, u, v, shape: tuple[int, int]) -> BSplineS
 
 # ---------------------------------------------------------------------------------------------
 # contours
-def _unit(x) -> np.ndarray:
-    x = np.asarray(x, dtype=np.float64)
-    return x / np.linalg.norm(x)
-
-
 def _plane_contours(V, F, E, t, level: float):
     """Contours of the closed, consistently oriented surface ``(V, F)`` with the plane t = level.
 

@@ -665,9 +665,7 @@ def _basal_rim(V: np.ndarray, F: np.ndarray, be: np.ndarray | None = None):
     el = np.linalg.norm(V[be[:, 1]] - V[be[:, 0]], axis=1)
     _, cinv = np.unique(lab[be[:, 0]], return_inverse=True)
     sel = cinv.ravel() == int(np.argmax(np.bincount(cinv.ravel(), el)))
-    mid = 0.5 * (V[be[sel, 0]] + V[be[sel, 1]])
-    centroid = (mid * el[sel, None]).sum(axis=0) / el[sel].sum()
-    return np.unique(be[sel].ravel()), centroid
+    return np.unique(be[sel].ravel()), geometry.segment_centroid(V[be[sel, 0]], V[be[sel, 1]])
 
 
 def _slab_angular_gap(
