@@ -16,20 +16,18 @@ over chunks of the batch (the compiled kernel releases the GIL).
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from numba import njit
 
+from cardiac_unfold.mapping import THREADS as _THREADS
 from cardiac_unfold.mesh.geometry import corners
 
 #: triangles per leaf
 LEAF = 4
 #: smallest batch of queries per thread
 _CHUNK = 4096
-#: threads sharing a batch of queries (the kernel releases the GIL)
-_THREADS = min(4, os.cpu_count() or 1)
 _STACK = 128
 
 

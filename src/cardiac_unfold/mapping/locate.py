@@ -1,10 +1,14 @@
 """3D↔2D point location on a triangle surface and its unfold.
 
-* :class:`SurfaceLocator` — exact closest point on a 3D triangle surface (mm) for many queries.
-* :class:`PlanarLocator` — which triangle of a 2D map contains a 2D point, with barycentrics.
+* :class:`SurfaceLocator` — exact closest point on a 3D triangle surface (mm) for many queries
+  (this module).
+* :class:`PlanarLocator` — which triangle of a 2D map contains a 2D point, with barycentrics
+  (:mod:`cardiac_unfold.mapping.planar`).
 * :class:`UnfoldMap` — the one transform object per unfold: ``to_uv`` (3D → 2D) and ``to_xyz``
   (2D → 3D), built from an output of ``cardiac-unfold la`` (point array ``uv``) or ``lv``
-  (point array ``bullseye``).
+  (point array ``bullseye``) (:mod:`cardiac_unfold.mapping.unfold_map`).
+
+Every name stays importable from here.
 * :func:`locate` / :func:`locate_planar` — one-off versions (expensive setup lives in the classes,
   as potpourri3d's ``MeshHeatMethodDistanceSolver`` beside ``compute_distance``).
 
@@ -45,27 +49,25 @@ triangle to point".
 from __future__ import annotations
 
 import functools
-import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from cardiac_unfold.errors import MeshError, OptionError, require
-from cardiac_unfold.mapping.transfer import interpolate
-from cardiac_unfold.mesh.core import Mesh, as_faces, as_points, as_uv, as_vertices
-from cardiac_unfold.mesh.geometry import face_areas, flipped_faces
+from cardiac_unfold.mapping import THREADS as _THREADS
+from cardiac_unfold.mapping.planar import PlanarHit, PlanarLocator, locate_planar  # noqa: F401,E402
+from cardiac_unfold.mesh.core import as_faces, as_points, as_vertices
 
 __all__ = [
     "SurfaceHit",
     "PlanarHit",
     "SurfaceLocator",
     "PlanarLocator",
-    "UnfoldMap",
-    "UVMapping",
-    "XYZMapping",
+    "UnfoldMap",  # noqa: F822  (lazily re-exported, below)
+    "UVMapping",  # noqa: F822  (lazily re-exported, below)
+    "XYZMapping",  # noqa: F822  (lazily re-exported, below)
     "locate",
     "locate_planar",
     "closest_point_on_triangles",
@@ -77,8 +79,6 @@ _PAIRS_PER_CHUNK = 1 << 16
 _QUERIES_PER_TREE_CALL = 1 << 17
 #: first number of nearest cover points looked at
 _K0 = 8
-#: threads for the exact evaluation (numpy releases the GIL); the KD-tree uses workers=-1
-_THREADS = min(4, os.cpu_count() or 1)
 #: 3D search back ends: a compiled BVH (numba, extra ``fast``) or cover points + KD-tree (SciPy)
 BACKENDS = ("auto", "bvh", "kdtree")
 #: ``backend="auto"`` uses the BVH for batches of at least this many queries (below, loading
@@ -119,67 +119,6 @@ class SurfaceHit:
     bary: np.ndarray
     point: np.ndarray
     distance_mm: np.ndarray
-
-
-@dataclass(frozen=True)
-class PlanarHit:
-    """Triangles of a 2D map containing 2D points.
-
-    Attributes
-    ----------
-    face : (k,) int64
-        Triangle containing the point; −1 outside the map (outside its boundary or in a hole).
-    bary : (k, 3) float64
-        Barycentric coordinates in ``F[face]``; NaN where ``face`` is −1.
-    """
-
-    face: np.ndarray
-    bary: np.ndarray
-
-
-@dataclass(frozen=True)
-class UVMapping:
-    """3D points moved onto the 2D map (unpacks as ``uv, face, distance_mm = ...``).
-
-    Attributes
-    ----------
-    uv : (k, 2) float64
-        Map position of the closest surface point, in the map's unit (mm for ``la``, the unit
-        disc for ``lv``); NaN where ``face`` is −1.
-    face : (k,) int64
-        Triangle of the closest point; −1 beyond ``max_distance_mm``.
-    distance_mm : (k,) float64, mm
-        Distance from the query to the surface; NaN where ``face`` is −1.
-    """
-
-    uv: np.ndarray
-    face: np.ndarray
-    distance_mm: np.ndarray
-
-    def __iter__(self):
-        return iter((self.uv, self.face, self.distance_mm))
-
-
-@dataclass(frozen=True)
-class XYZMapping:
-    """2D map points moved onto the 3D surface (unpacks as ``xyz, face = ...``).
-
-    Attributes
-    ----------
-    xyz : (k, 3) float64, mm
-        Surface point; NaN where ``face`` is −1 (outside the map).
-    face : (k,) int64
-        Triangle containing the map point; −1 outside the map, in a hole or on a fold.
-    on_fold : (k,) bool
-        Points refused because a folded triangle of the map covers them.
-    """
-
-    xyz: np.ndarray
-    face: np.ndarray
-    on_fold: np.ndarray | None = None
-
-    def __iter__(self):
-        return iter((self.xyz, self.face))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -716,335 +655,11 @@ def locate(V, F, points, *, max_distance_mm: float | None = None) -> SurfaceHit:
     return SurfaceLocator(V, F).nearest(points, max_distance_mm=max_distance_mm)
 
 
-# ------------------------------------------------------------------------------------------------
-class PlanarLocator:
-    """Which triangle of a 2D map contains each 2D point, with barycentric coordinates.
+def __getattr__(name: str):
+    # UnfoldMap and its results moved to mapping/unfold_map.py; they build on SurfaceLocator
+    # above, so they are re-exported lazily (an import at the top would be circular)
+    if name in ("UnfoldMap", "UVMapping", "XYZMapping"):
+        from cardiac_unfold.mapping import unfold_map
 
-    A uniform grid of square buckets over the map's bounding box; each bucket lists the triangles
-    whose bounding box overlaps it (CSR arrays, built vectorised). A query is tested against the
-    triangles of its bucket only. Triangles of either orientation are accepted; triangles of zero
-    area in 2D are skipped (they contain no point uniquely).
-
-    Parameters
-    ----------
-    uv : (n, 2) float64
-        Map coordinates of each vertex (any unit).
-    F : (m, 3) int64
-    tol : float
-        A point is in a triangle when every barycentric coordinate is ≥ −tol (dimensionless), so
-        points on a shared edge or a vertex are found despite rounding. Default 1e-12.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> uv = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], float)
-    >>> loc = PlanarLocator(uv, [[0, 1, 2], [1, 3, 2]])
-    >>> hit = loc.locate([[0.25, 0.25], [0.9, 0.8], [2.0, 0.0]])
-    >>> hit.face.tolist()
-    [0, 1, -1]
-    >>> hit.bary[0].round(12).tolist()
-    [0.5, 0.25, 0.25]
-    """
-
-    def __init__(self, uv, F, *, tol: float = 1e-12, bucket_factor: float = 2.0):
-        try:
-            n = int(np.shape(uv)[0]) if np.ndim(uv) == 2 else -1
-        except (TypeError, ValueError):
-            n = -1
-        uv = as_uv(uv, n if n >= 0 else 0)
-        F = as_faces(F, n)
-        if not (tol >= 0):
-            raise OptionError(f"tol={tol!r}; expected a small non-negative number such as 1e-12")
-        self.uv = uv
-        self.F = F
-        self.tol = float(tol)
-        area = face_areas(uv, F)  # signed, 2D (positive = counter-clockwise)
-        keep = np.isfinite(area) & (area != 0)  # zero-area triangles contain no point uniquely
-        fid = np.flatnonzero(keep)
-        a, b, c = uv[F[fid, 0]], uv[F[fid, 1]], uv[F[fid, 2]]
-        e1, e2 = b - a, c - a
-        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-        # (l1, l2) = M (p - a),  M = inverse of [e1 e2]
-        self._cols = tuple(
-            np.ascontiguousarray(x)
-            for x in (
-                a[:, 0],
-                a[:, 1],
-                e2[:, 1] / det,
-                -e2[:, 0] / det,
-                -e1[:, 1] / det,
-                e1[:, 0] / det,
-            )
-        )
-        self._fid = fid
-        tri = np.stack([a, b, c], axis=1)
-        lo = tri.min(axis=1)
-        hi = tri.max(axis=1)
-        if fid.size == 0:
-            raise MeshError(
-                "the 2D map has no triangle of non-zero area; is the uv array all zeros?"
-            )
-        self._origin = lo.min(axis=0)
-        ext = np.maximum(hi.max(axis=0) - self._origin, 1e-300)
-        # about ``bucket_factor`` buckets per triangle: with the usual triangles of similar size a
-        # bucket then overlaps a few triangle bounding boxes
-        nb = max(1.0, bucket_factor * fid.size)
-        h = float(np.sqrt(ext[0] * ext[1] / nb)) if ext.min() > 0 else float(ext.max() / nb)
-        h = max(h, float(ext.max()) / 4096.0, 1e-300)
-        self._h = h
-        self._shape = (int(ext[0] // h) + 1, int(ext[1] // h) + 1)
-        i0 = self._cell(lo)
-        i1 = self._cell(hi)
-        wx = i1[:, 0] - i0[:, 0] + 1
-        wy = i1[:, 1] - i0[:, 1] + 1
-        cnt = wx * wy
-        tot = int(cnt.sum())
-        tri_of = np.repeat(np.arange(fid.size), cnt)
-        start = np.cumsum(cnt) - cnt
-        t = np.arange(tot) - np.repeat(start, cnt)
-        cx = i0[tri_of, 0] + t % wx[tri_of]
-        cy = i0[tri_of, 1] + t // wx[tri_of]
-        cell = cx * self._shape[1] + cy
-        order = np.argsort(cell, kind="stable")
-        self._items = tri_of[order].astype(np.int64)
-        counts = np.bincount(cell, minlength=self._shape[0] * self._shape[1])
-        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-
-    def _cell(self, P: np.ndarray) -> np.ndarray:
-        ij = np.floor((P - self._origin) / self._h).astype(np.int64)
-        return np.minimum(np.maximum(ij, 0), np.array(self._shape) - 1)
-
-    def locate(self, uv_points) -> PlanarHit:
-        """Triangle containing each 2D point and its barycentric coordinates.
-
-        Parameters
-        ----------
-        uv_points : (k, 2) float64
-            In the unit of the map.
-
-        Returns
-        -------
-        PlanarHit
-            ``face`` −1 (and NaN barycentrics) for points outside the map or in a hole.
-        """
-        P = as_points(uv_points, 2, name="uv_points")
-        k = P.shape[0]
-        face = np.full(k, -1, dtype=np.int64)
-        bary = np.full((k, 3), np.nan)
-        chunk = 1 << 15
-
-        def work(s: int) -> None:
-            sl = slice(s, min(k, s + chunk))
-            face[sl], bary[sl] = self._locate_chunk(P[sl])
-
-        starts = range(0, k, chunk)
-        if _THREADS > 1 and len(starts) > 1:
-            with ThreadPoolExecutor(_THREADS) as pool:  # numpy releases the GIL; disjoint rows
-                list(pool.map(work, starts))
-        else:
-            for s in starts:
-                work(s)
-        return PlanarHit(face=face, bary=bary)
-
-    def _locate_chunk(self, P: np.ndarray):
-        n = P.shape[0]
-        face = np.full(n, -1, dtype=np.int64)
-        bary = np.full((n, 3), np.nan)
-        nx, ny = self._shape
-        gx = (P[:, 0] - self._origin[0]) / self._h
-        gy = (P[:, 1] - self._origin[1]) / self._h
-        # inside the grid; a point exactly on its far edge belongs to the last bucket
-        q = np.flatnonzero((gx >= 0) & (gy >= 0) & (gx <= nx) & (gy <= ny))
-        if q.size == 0:
-            return face, bary
-        ix = np.minimum(np.take(gx, q).astype(np.int64), nx - 1)
-        iy = np.minimum(np.take(gy, q).astype(np.int64), ny - 1)
-        cell = ix * ny + iy
-        st = np.take(self._indptr, cell)
-        cnt = np.take(self._indptr, cell + 1) - st
-        has = cnt > 0
-        if not has.all():
-            q, st, cnt = q[has], st[has], cnt[has]
-        if q.size == 0:
-            return face, bary
-        # (query, triangle) pairs of each query's bucket, queries in order
-        tot = int(cnt.sum())
-        seg = np.cumsum(cnt) - cnt
-        pq = np.repeat(np.arange(q.size), cnt)
-        item = np.take(self._items, np.arange(tot) + np.repeat(st - seg, cnt))
-        ax, ay, m00, m01, m10, m11 = (np.take(col, item) for col in self._cols)
-        px = np.take(np.take(P[:, 0], q), pq) - ax
-        py = np.take(np.take(P[:, 1], q), pq) - ay
-        l1 = m00 * px
-        l1 += m01 * py
-        l2 = m10 * px
-        l2 += m11 * py
-        l0 = 1.0 - l1 - l2
-        mn = np.minimum(np.minimum(l0, l1), l2)
-        pos = np.flatnonzero(mn >= -self.tol)
-        if pos.size == 0:
-            return face, bary
-        wq = np.take(pq, pos)
-        dup = wq[1:] == wq[:-1]
-        if dup.any():
-            # on a shared edge or vertex (within tol) several triangles contain the point: keep
-            # the one it is deepest inside, the first such on ties
-            starts = np.flatnonzero(np.r_[True, ~dup])
-            m = np.take(mn, pos)
-            best = np.maximum.reduceat(m, starts)
-            keep = m == np.repeat(best, np.diff(np.r_[starts, pos.size]))
-            pos, wq = pos[keep], wq[keep]
-            first = np.r_[True, wq[1:] != wq[:-1]]
-            pos, wq = pos[first], wq[first]
-        L = np.stack([np.take(l0, pos), np.take(l1, pos), np.take(l2, pos)], axis=1)
-        # points within tol outside the triangle are snapped onto it
-        np.maximum(L, 0.0, out=L)
-        L /= L.sum(axis=1, keepdims=True)
-        rows = np.take(q, wq)
-        face[rows] = np.take(self._fid, np.take(item, pos))
-        bary[rows] = L
-        return face, bary
-
-
-def locate_planar(uv, F, uv_points) -> PlanarHit:
-    """Triangle of a 2D map containing each 2D point, one-off (see :class:`PlanarLocator`).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> uv = np.array([[0, 0], [1, 0], [0, 1]], float)
-    >>> locate_planar(uv, [[0, 1, 2]], [[0.2, 0.3]]).bary.round(12).tolist()
-    [[0.5, 0.2, 0.3]]
-    """
-    return PlanarLocator(uv, F).locate(uv_points)
-
-
-# ------------------------------------------------------------------------------------------------
-class UnfoldMap:
-    """The transform between a surface (3D, mm) and its unfold (2D): one object per unfold.
-
-    Both searches are built on first use and reused: :meth:`to_uv` for catheter tips, CARTO points
-    or DE-MRI samples (3D → 2D); :meth:`to_xyz` for points picked on the map (2D → 3D). The map is
-    linear on each triangle, so a point on the surface goes to the map and back to itself.
-
-    Parameters
-    ----------
-    V : (n, 3) float64, mm
-    F : (m, 3) int64
-    uv : (n, 2) float64
-        Map position of each vertex (``la``: mm; ``lv``: the unit disc of the bull's-eye).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> V = np.array([[0, 0, 0], [10, 0, 0], [0, 10, 0]], float)
-    >>> um = UnfoldMap(V, [[0, 1, 2]], V[:, :2] / 10)
-    >>> uv, face, d = um.to_uv([[2.0, 3.0, 1.0]])
-    >>> uv.round(12).tolist(), face.tolist(), d.round(12).tolist()
-    ([[0.2, 0.3]], [0], [1.0])
-    >>> um.to_xyz(uv).xyz.round(12).tolist()
-    [[2.0, 3.0, 0.0]]
-    """
-
-    def __init__(self, V, F, uv):
-        V = as_vertices(V)
-        F = as_faces(F, V.shape[0])
-        self.V = V
-        self.F = F
-        self.uv = as_uv(uv, V.shape[0])
-
-    @classmethod
-    def from_mesh(cls, mesh: Mesh, uv_array: str | None = "uv") -> UnfoldMap:
-        """The map of an output of ``cardiac-unfold la`` (point array ``uv``) or ``lv``
-        (``bullseye``).
-
-        Parameters
-        ----------
-        mesh : Mesh
-        uv_array : str or None
-            Point array holding the 2D map. ``None``: ``uv`` if present, else ``bullseye``.
-
-        Raises
-        ------
-        MeshError
-            The array is missing or is not (n, 2).
-        """
-        names = [uv_array] if uv_array is not None else ["uv", "bullseye"]
-        for name in names:
-            if name in mesh.point_data:
-                return cls(
-                    mesh.V,
-                    mesh.F,
-                    as_uv(mesh.point_data[name], mesh.n_vertices, name=f"point array '{name}'"),
-                )
-        have = ", ".join(mesh.point_data) or "none"
-        want = " or ".join(f"'{n}'" for n in names)
-        raise MeshError(
-            f"the unfold has no point array {want} (its point arrays: {have}); pass an output of"
-            " 'cardiac-unfold la' (uv) or 'lv' (bullseye), or name the 2D map array (--map-array)"
-        )
-
-    @cached_property
-    def surface(self) -> SurfaceLocator:
-        """The 3D locator (built on first use)."""
-        return SurfaceLocator(self.V, self.F)
-
-    @cached_property
-    def planar(self) -> PlanarLocator:
-        """The 2D locator (built on first use)."""
-        return PlanarLocator(self.uv, self.F)
-
-    def to_uv(self, xyz, *, max_distance_mm: float | None = None) -> UVMapping:
-        """Map position of the closest surface point to each 3D point.
-
-        Parameters
-        ----------
-        xyz : (k, 3) float64, mm
-        max_distance_mm : float, optional
-            Farther queries get NaN and face −1.
-
-        Returns
-        -------
-        UVMapping
-            ``uv`` (k, 2) in the map's unit, ``face`` (k,), ``distance_mm`` (k,) in mm.
-        """
-        hit = self.surface.nearest(xyz, max_distance_mm=max_distance_mm)
-        uv = interpolate(self.uv, self.F, hit.face, hit.bary)
-        return UVMapping(uv=uv, face=hit.face, distance_mm=hit.distance_mm)
-
-    @cached_property
-    def folded(self) -> np.ndarray:
-        """(m,) bool: the map's folded triangles (orientation against the majority,
-        :func:`cardiac_unfold.mesh.geometry.flipped_faces`)."""
-        return flipped_faces(self.uv, self.F)
-
-    def to_xyz(self, uv) -> XYZMapping:
-        """Surface point (mm) at each map position.
-
-        Where the map is folded, a 2D position is covered by more than one piece of the surface
-        and the answer would be a guess: a position inside any folded triangle is refused
-        (NaN, face −1), like one outside the map.
-
-        Parameters
-        ----------
-        uv : (k, 2) float64
-            In the map's unit.
-
-        Returns
-        -------
-        XYZMapping
-            ``xyz`` (k, 3) in mm (NaN outside the map or on a fold) and ``face`` (k,), −1 there.
-        """
-        hit = self.planar.locate(uv)
-        face, bary = hit.face, hit.bary
-        on_fold = np.zeros(face.shape, dtype=bool)
-        if self.folded.any():
-            on_fold = self._fold_locator.locate(uv).face >= 0
-            face = np.where(on_fold, -1, face)
-            bary = np.where(on_fold[:, None], np.nan, bary)
-        xyz = interpolate(self.V, self.F, face, bary)
-        return XYZMapping(xyz=xyz, face=face, on_fold=on_fold)
-
-    @cached_property
-    def _fold_locator(self) -> PlanarLocator:
-        return PlanarLocator(self.uv, self.F[self.folded])
+        return getattr(unfold_map, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
