@@ -891,6 +891,184 @@ def _rv_insertions(
     return _Insertions(vidx, va, vi, fit_a, fit_i, valid, th_ant, th_inf, ins_pts)
 
 
+@dataclass(frozen=True, eq=False)
+class _Axis:
+    """Step 1 of :func:`bullseye`: the long axis ``a`` (apex → base), the apex, the septal and
+    anterior directions, the frame (columns: septal, anterior, axis) and every vertex's
+    coordinates in it (``x``, ``y``; ``z`` height above the apex, mm); ``septal_offset_mm``: the
+    RV centroid's distance from the axis; ``rim``: :func:`_basal_rim`."""
+
+    a: np.ndarray
+    apex_idx: int
+    apex: np.ndarray
+    s: np.ndarray
+    ant: np.ndarray
+    frame: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    septal_offset_mm: float
+    rim: tuple | None
+
+
+def _long_axis(V, F, w, used, VR, wr, used_r, be) -> _Axis:
+    """Step 1 of :func:`bullseye`: long axis, its sign, apex, septal direction."""
+    # 1. long axis, its sign, apex --------------------------------------------------------------
+    a, mu, _ = principal_axis(V, w)  # unreferenced vertices weigh 0
+    mu_rv = (wr[used_r, None] * VR[used_r]).sum(axis=0) / wr[used_r].sum()
+    rim = _basal_rim(V, F, be)
+    if (rim[1] - mu) @ a < 0 if rim is not None else (mu_rv - mu) @ a < 0:
+        a = -a
+    h = V @ a
+    apex_idx = int(np.flatnonzero(used)[np.argmin(h[used])])
+    if rim is not None:
+        # the AHA long axis runs from the apex to the mitral centre: a tilted rim tilts the PCA
+        # axis (19° for a rim tilted by 30° on the phantom, which then lost 3 % of its segments),
+        # the apex–mitral line hardly (1°). Refined from the PCA start: the lowest vertex along
+        # the line, the line from it to the rim centroid, until the apex stays put (2–3 passes).
+        for _ in range(8):
+            a_new = rim[1] - V[apex_idx]
+            a_new /= np.linalg.norm(a_new)
+            h = V @ a_new
+            nxt = int(np.flatnonzero(used)[np.argmin(h[used])])
+            a = a_new
+            if nxt == apex_idx:
+                break
+            apex_idx = nxt
+        h = V @ a
+    apex = V[apex_idx].copy()
+    z = h - h[apex_idx]  # height above the apex along a, mm
+    sv = (mu_rv - mu) - ((mu_rv - mu) @ a) * a
+    ns = float(np.linalg.norm(sv))
+    ref = np.eye(3)[int(np.argmin(np.abs(a)))]
+    s = sv / ns if ns > 0 else np.cross(a, ref) / np.linalg.norm(np.cross(a, ref))
+    ant = np.cross(a, s)
+    frame = np.stack([s, ant, a], axis=1)  # columns: septal, anterior, axis
+    x, y = ((V - apex) @ frame[:, :2]).T
+
+    return _Axis(a=a, apex_idx=apex_idx, apex=apex, s=s, ant=ant, frame=frame, x=x, y=y, z=z,
+                 septal_offset_mm=ns, rim=rim)
+
+
+@dataclass(frozen=True, eq=False)
+class _Curve:
+    """Step 2 of :func:`bullseye`: the slabs (height ``dz``, centres ``zk`` mm, usable ``lv_ok``,
+    mean LV radius ``lv_rad`` mm), the Bézier centre curve (``ctrl`` in mm, ``cf`` in the axis
+    frame), its samples ``ts`` with the bull's-eye radius ``rad_of_t`` of each, apex-to-base
+    height ``H`` and curve length ``L`` (mm)."""
+
+    base_center: np.ndarray
+    H: float
+    dz: float
+    zk: np.ndarray
+    lv_ok: np.ndarray
+    lv_rad: np.ndarray
+    ctrl: np.ndarray
+    cf: np.ndarray
+    ts: np.ndarray
+    rad_of_t: np.ndarray
+    L: float
+
+
+def _centre_curve(V, F, w, used, ax: _Axis, *, n_sections, min_section_points, radius) -> _Curve:
+    """Step 2 of :func:`bullseye`: sections and Bézier control points."""
+    apex, apex_idx, frame, rim, a = ax.apex, ax.apex_idx, ax.frame, ax.rim, ax.a
+    x, y, z = ax.x, ax.y, ax.z
+    # sections and Bézier control points --------------------------------------------------
+    if rim is not None:
+        base_center = rim[1]
+    else:
+        zmax = float(z[used].max())
+        top = used & (z >= zmax * (1.0 - 1.0 / n_sections))
+        base_center = (w[top, None] * V[top]).sum(axis=0) / w[top].sum()
+    H = float((base_center - apex) @ a)
+    Fs = F[:: max(1, F.shape[0] // 20000)]  # a sample of edges is enough for a length scale
+    edge_mm = float(np.median(np.linalg.norm(V[Fs[:, 1]] - V[Fs[:, 0]], axis=1)))
+    if not H > 3 * edge_mm:
+        raise LandmarkError(
+            f"the LV is too short along its long axis ({H:.3g} mm from apex to base, median edge"
+            f" {edge_mm:.3g} mm): no cross-sections can be cut; is this a whole LV surface?"
+        )
+    dz = H / n_sections
+    kbin = np.floor(z / dz).astype(np.int64)
+    inb = used & (kbin >= 0) & (kbin < n_sections)
+    kb = kbin[inb]
+    wb, xb, yb = w[inb], x[inb], y[inb]
+    cnt = np.bincount(kb, minlength=n_sections)
+    wsum = np.maximum(np.bincount(kb, wb, minlength=n_sections), 1e-300)
+    cx = np.bincount(kb, wb * xb, minlength=n_sections) / wsum
+    cy = np.bincount(kb, wb * yb, minlength=n_sections) / wsum
+    dxb, dyb = xb - cx[kb], yb - cy[kb]
+    gap = _slab_angular_gap(kb, np.arctan2(dyb, dxb), n_sections)
+    lv_ok = (cnt >= min_section_points) & (gap < 90.0)
+    if lv_ok.sum() < 2:
+        raise LandmarkError(
+            f"only {int(lv_ok.sum())} of {n_sections} cross-sections of the LV could be cut (a"
+            f" section needs ≥ {min_section_points} vertices all around the axis); the LV is too"
+            " short or too coarse: refine the mesh or pass fewer sections"
+        )
+    lv_rad = np.bincount(kb, np.hypot(dxb, dyb), minlength=n_sections) / np.maximum(cnt, 1)
+    zk = (np.arange(n_sections) + 0.5) * dz
+    ctrl = _control_points(
+        V, used, apex_idx, base_center, frame, H, zk[lv_ok], cx[lv_ok], cy[lv_ok]
+    )
+    cf = (ctrl - apex) @ frame  # control points in the (s, ant, a) frame; heights ~0, H/3, 2H/3, H
+    ts = np.linspace(0.0, 1.0, _N_CURVE_SAMPLES)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(bezier_points(cf, ts), axis=0), axis=1))]
+    L = float(arc[-1])
+    rad_of_t = arc / L if radius == "arclength" else ts
+
+    return _Curve(base_center=base_center, H=H, dz=dz, zk=zk, lv_ok=lv_ok, lv_rad=lv_rad,
+                  ctrl=ctrl, cf=cf, ts=ts, rad_of_t=rad_of_t, L=L)
+
+
+def _polar_map(F, ax: _Axis, cv: _Curve, ins: _Insertions, r_k, *, radius):
+    """Steps 4 and 5 of :func:`bullseye`: the transform and each vertex's bull's-eye position;
+    with per-slab insertion angles, else (when those fold the map) their quadratic fit, which is
+    then written into ``ins.th_ant``/``ins.th_inf``. Returns ``(tr, r_v, phi, xy, flipped,
+    insertion_model)``."""
+    x, y, z, apex, frame, rim = ax.x, ax.y, ax.z, ax.apex, ax.frame, ax.rim
+    cf, rad_of_t, L, H = cv.cf, cv.rad_of_t, cv.L, cv.H
+    vidx, va, vi, fit_a, fit_i = ins.vidx, ins.va, ins.vi, ins.fit_a, ins.fit_i
+    th_ant, th_inf = ins.th_ant, ins.th_inf
+    # per-vertex polar coordinates -------------------------------------------------
+    # the insertion angles are known per slab at its raw radius r_k (below the basal ring it is
+    # the bull's-eye radius; within it the rim stretch moves it, slightly, per angle; the slab's
+    # radius is used as it is). A steep jump between two slabs can fold thin triangles; then the
+    # map is made again with the robust quadratic fit of the angles along the axis (smooth),
+    # and `insertion_model` says which was used.
+    Q = np.stack([x, y, z], axis=1)
+    rho, theta = _curve_coordinates(cf, Q, t0=z / H, rad_of_t=rad_of_t, length_mm=L, mode=radius)
+    rim_idx = rim[0] if rim is not None else np.zeros(0, dtype=np.int64)
+    order = np.argsort(theta[rim_idx], kind="stable")
+    tr = BullseyeTransform(
+        origin=apex,
+        frame=frame,
+        curve=cf,
+        radius_table=rad_of_t,
+        height_mm=H,
+        curve_length_mm=L,
+        radius_mode=radius,
+        rim_theta=theta[rim_idx][order],
+        rim_rho=rho[rim_idx][order],
+        insertion_radius=r_k[vidx],
+        anterior_rad=va,
+        inferior_rad=vi,
+    )
+    insertion_model = "per-slab"
+    for model, (ia, ii) in (("per-slab", (va, vi)), ("quadratic fit", (fit_a, fit_i))):
+        insertion_model = model
+        tr = replace(tr, anterior_rad=ia, inferior_rad=ii)
+        r_v, phi = tr.polar_from_curve(rho, theta)
+        r_v[rim_idx] = 1.0
+        xy = np.stack([r_v * np.cos(phi), r_v * np.sin(phi)], axis=1)
+        flipped = geometry.flipped_faces(xy, F)
+        if not flipped.any():
+            break
+        th_ant[vidx], th_inf[vidx] = fit_a, fit_i
+    return tr, r_v, phi, xy, flipped, insertion_model
+
+
 # ---------------------------------------------------------------------------------------------
 def bullseye(
     lv: Mesh,
@@ -983,81 +1161,15 @@ def bullseye(
     _check_scale(VR[used_r], "RV")
 
     # 1. long axis, its sign, apex --------------------------------------------------------------
-    a, mu, _ = principal_axis(V, w)  # unreferenced vertices weigh 0
-    mu_rv = (wr[used_r, None] * VR[used_r]).sum(axis=0) / wr[used_r].sum()
-    rim = _basal_rim(V, F, be)
-    if (rim[1] - mu) @ a < 0 if rim is not None else (mu_rv - mu) @ a < 0:
-        a = -a
-    h = V @ a
-    apex_idx = int(np.flatnonzero(used)[np.argmin(h[used])])
-    if rim is not None:
-        # the AHA long axis runs from the apex to the mitral centre: a tilted rim tilts the PCA
-        # axis (19° for a rim tilted by 30° on the phantom, which then lost 3 % of its segments),
-        # the apex–mitral line hardly (1°). Refined from the PCA start: the lowest vertex along
-        # the line, the line from it to the rim centroid, until the apex stays put (2–3 passes).
-        for _ in range(8):
-            a_new = rim[1] - V[apex_idx]
-            a_new /= np.linalg.norm(a_new)
-            h = V @ a_new
-            nxt = int(np.flatnonzero(used)[np.argmin(h[used])])
-            a = a_new
-            if nxt == apex_idx:
-                break
-            apex_idx = nxt
-        h = V @ a
-    apex = V[apex_idx].copy()
-    z = h - h[apex_idx]  # height above the apex along a, mm
-    sv = (mu_rv - mu) - ((mu_rv - mu) @ a) * a
-    ns = float(np.linalg.norm(sv))
-    ref = np.eye(3)[int(np.argmin(np.abs(a)))]
-    s = sv / ns if ns > 0 else np.cross(a, ref) / np.linalg.norm(np.cross(a, ref))
-    ant = np.cross(a, s)
-    frame = np.stack([s, ant, a], axis=1)  # columns: septal, anterior, axis
-    x, y = ((V - apex) @ frame[:, :2]).T
+    ax = _long_axis(V, F, w, used, VR, wr, used_r, be)
+    a, s, ant, frame, apex = ax.a, ax.s, ax.ant, ax.frame, ax.apex
 
     # 2. sections and Bézier control points --------------------------------------------------
-    if rim is not None:
-        base_center = rim[1]
-    else:
-        zmax = float(z[used].max())
-        top = used & (z >= zmax * (1.0 - 1.0 / n_sections))
-        base_center = (w[top, None] * V[top]).sum(axis=0) / w[top].sum()
-    H = float((base_center - apex) @ a)
-    Fs = F[:: max(1, F.shape[0] // 20000)]  # a sample of edges is enough for a length scale
-    edge_mm = float(np.median(np.linalg.norm(V[Fs[:, 1]] - V[Fs[:, 0]], axis=1)))
-    if not H > 3 * edge_mm:
-        raise LandmarkError(
-            f"the LV is too short along its long axis ({H:.3g} mm from apex to base, median edge"
-            f" {edge_mm:.3g} mm): no cross-sections can be cut; is this a whole LV surface?"
-        )
-    dz = H / n_sections
-    kbin = np.floor(z / dz).astype(np.int64)
-    inb = used & (kbin >= 0) & (kbin < n_sections)
-    kb = kbin[inb]
-    wb, xb, yb = w[inb], x[inb], y[inb]
-    cnt = np.bincount(kb, minlength=n_sections)
-    wsum = np.maximum(np.bincount(kb, wb, minlength=n_sections), 1e-300)
-    cx = np.bincount(kb, wb * xb, minlength=n_sections) / wsum
-    cy = np.bincount(kb, wb * yb, minlength=n_sections) / wsum
-    dxb, dyb = xb - cx[kb], yb - cy[kb]
-    gap = _slab_angular_gap(kb, np.arctan2(dyb, dxb), n_sections)
-    lv_ok = (cnt >= min_section_points) & (gap < 90.0)
-    if lv_ok.sum() < 2:
-        raise LandmarkError(
-            f"only {int(lv_ok.sum())} of {n_sections} cross-sections of the LV could be cut (a"
-            f" section needs ≥ {min_section_points} vertices all around the axis); the LV is too"
-            " short or too coarse: refine the mesh or pass fewer sections"
-        )
-    lv_rad = np.bincount(kb, np.hypot(dxb, dyb), minlength=n_sections) / np.maximum(cnt, 1)
-    zk = (np.arange(n_sections) + 0.5) * dz
-    ctrl = _control_points(
-        V, used, apex_idx, base_center, frame, H, zk[lv_ok], cx[lv_ok], cy[lv_ok]
-    )
-    cf = (ctrl - apex) @ frame  # control points in the (s, ant, a) frame; heights ~0, H/3, 2H/3, H
-    ts = np.linspace(0.0, 1.0, _N_CURVE_SAMPLES)
-    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(bezier_points(cf, ts), axis=0), axis=1))]
-    L = float(arc[-1])
-    rad_of_t = arc / L if radius == "arclength" else ts
+    cv = _centre_curve(V, F, w, used, ax, n_sections=n_sections,
+                       min_section_points=min_section_points, radius=radius)
+    H, dz, zk, lv_ok, lv_rad, cf, ts, rad_of_t = (
+        cv.H, cv.dz, cv.zk, cv.lv_ok, cv.lv_rad, cv.cf, cv.ts, cv.rad_of_t)
+    ctrl, base_center, L, ns = cv.ctrl, cv.base_center, cv.L, ax.septal_offset_mm
 
     # RV plausibility ----------------------------------------------------------------------------
     lv_med_rad = float(np.median(lv_rad[lv_ok]))
@@ -1086,45 +1198,11 @@ def bullseye(
         median_window=median_window,
         max_rv_gap_mm=max_rv_gap_mm,
     )
-    vidx, va, vi, fit_a, fit_i = ins.vidx, ins.va, ins.vi, ins.fit_a, ins.fit_i
     valid, th_ant, th_inf, ins_pts = ins.valid, ins.th_ant, ins.th_inf, ins.ins_pts
     r_k = np.interp(zk / H, ts, rad_of_t)
 
     # 4. per-vertex polar coordinates, 5. segments -------------------------------------------------
-    # the insertion angles are known per slab at its raw radius r_k (below the basal ring it is
-    # the bull's-eye radius; within it the rim stretch moves it, slightly, per angle; the slab's
-    # radius is used as it is). A steep jump between two slabs can fold thin triangles; then the
-    # map is made again with the robust quadratic fit of the angles along the axis (smooth),
-    # and `insertion_model` says which was used.
-    Q = np.stack([x, y, z], axis=1)
-    rho, theta = _curve_coordinates(cf, Q, t0=z / H, rad_of_t=rad_of_t, length_mm=L, mode=radius)
-    rim_idx = rim[0] if rim is not None else np.zeros(0, dtype=np.int64)
-    order = np.argsort(theta[rim_idx], kind="stable")
-    tr = BullseyeTransform(
-        origin=apex,
-        frame=frame,
-        curve=cf,
-        radius_table=rad_of_t,
-        height_mm=H,
-        curve_length_mm=L,
-        radius_mode=radius,
-        rim_theta=theta[rim_idx][order],
-        rim_rho=rho[rim_idx][order],
-        insertion_radius=r_k[vidx],
-        anterior_rad=va,
-        inferior_rad=vi,
-    )
-    insertion_model = "per-slab"
-    for model, (ia, ii) in (("per-slab", (va, vi)), ("quadratic fit", (fit_a, fit_i))):
-        insertion_model = model
-        tr = replace(tr, anterior_rad=ia, inferior_rad=ii)
-        r_v, phi = tr.polar_from_curve(rho, theta)
-        r_v[rim_idx] = 1.0
-        xy = np.stack([r_v * np.cos(phi), r_v * np.sin(phi)], axis=1)
-        flipped = geometry.flipped_faces(xy, F)
-        if not flipped.any():
-            break
-        th_ant[vidx], th_inf[vidx] = fit_a, fit_i
+    tr, r_v, phi, xy, flipped, insertion_model = _polar_map(F, ax, cv, ins, r_k, radius=radius)
     seg = aha.segments_from_polar(r_v, np.degrees(phi), segments=segments, apex_cap=apex_cap)
     if flipped.any():
         _warn_folds(flipped, F, r_v)
