@@ -73,6 +73,7 @@ from cardiac_unfold.prepare.landmarks import (  # re-exported: the public API st
     parse_named_plane,
     parse_named_point,
 )
+from cardiac_unfold.prepare.mitral import auto_mitral_plane  # no cycle: mitral needs landmarks only
 
 __all__ = [
     "LASC_LABELS",
@@ -754,8 +755,6 @@ def _separate(ctx: _Cutting) -> np.ndarray:
 
 def _cut_mv(ctx: _Cutting, vein_union: np.ndarray, *, mv_plane, mv_near, mv_fraction: float):
     """The MV cut (given plane or automatic); adds it first to the regions. Returns its plane."""
-    from cardiac_unfold.prepare.mitral import auto_mitral_plane
-
     base, topo, ph, A = ctx.base, ctx.topo, ctx.ph, ctx.A
     F = base.F
     regions = ctx.regions
