@@ -787,25 +787,13 @@ class _Insertions:
 
 
 def _rv_insertions(
-    VR,
-    wr,
-    used_r,
-    apex,
-    frame,
-    cf,
-    H,
-    dz,
-    zk,
-    lv_ok,
-    lv_rad,
-    *,
-    n_sections,
-    min_section_points,
-    median_window,
+    VR, wr, used_r, ax: _Axis, cv: _Curve, *, n_sections, min_section_points, median_window,
     max_rv_gap_mm,
 ) -> _Insertions:
     """Step 3 of :func:`bullseye`: the two RV insertion landmarks of every slab (see the module
     docstring), with the plausibility checks that raise :class:`LandmarkError`."""
+    apex, frame = ax.apex, ax.frame
+    cf, H, dz, zk, lv_ok, lv_rad = cv.cf, cv.H, cv.dz, cv.zk, cv.lv_ok, cv.lv_rad
     QR = (VR - apex) @ frame
     kr = np.floor(QR[:, 2] / dz).astype(np.int64)
     idx_r = np.flatnonzero(used_r & (kr >= 0) & (kr < n_sections))
@@ -1162,13 +1150,12 @@ def bullseye(
 
     # 1. long axis, its sign, apex --------------------------------------------------------------
     ax = _long_axis(V, F, w, used, VR, wr, used_r, be)
-    a, s, ant, frame, apex = ax.a, ax.s, ax.ant, ax.frame, ax.apex
+    a, s, ant = ax.a, ax.s, ax.ant
 
     # 2. sections and Bézier control points --------------------------------------------------
     cv = _centre_curve(V, F, w, used, ax, n_sections=n_sections,
                        min_section_points=min_section_points, radius=radius)
-    H, dz, zk, lv_ok, lv_rad, cf, ts, rad_of_t = (
-        cv.H, cv.dz, cv.zk, cv.lv_ok, cv.lv_rad, cv.cf, cv.ts, cv.rad_of_t)
+    H, zk, lv_ok, lv_rad, ts, rad_of_t = cv.H, cv.zk, cv.lv_ok, cv.lv_rad, cv.ts, cv.rad_of_t
     ctrl, base_center, L, ns = cv.ctrl, cv.base_center, cv.L, ax.septal_offset_mm
 
     # RV plausibility ----------------------------------------------------------------------------
@@ -1181,23 +1168,9 @@ def bullseye(
         )
 
     # 3. RV insertions per slab -----------------------------------------------------------------
-    ins = _rv_insertions(
-        VR,
-        wr,
-        used_r,
-        apex,
-        frame,
-        cf,
-        H,
-        dz,
-        zk,
-        lv_ok,
-        lv_rad,
-        n_sections=n_sections,
-        min_section_points=min_section_points,
-        median_window=median_window,
-        max_rv_gap_mm=max_rv_gap_mm,
-    )
+    ins = _rv_insertions(VR, wr, used_r, ax, cv, n_sections=n_sections,
+                         min_section_points=min_section_points, median_window=median_window,
+                         max_rv_gap_mm=max_rv_gap_mm)
     valid, th_ant, th_inf, ins_pts = ins.valid, ins.th_ant, ins.th_inf, ins.ins_pts
     r_k = np.interp(zk / H, ts, rad_of_t)
 
