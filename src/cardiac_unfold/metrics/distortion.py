@@ -16,7 +16,10 @@ Two families of measures, all vectorised over vertices and triangles:
     total areas match): a map that is a uniform scaling has ``area_ratio_normalised`` = 1;
   - ``conformal`` = σ1/σ2 (≥ 1; 1 = angles preserved) — scale-free;
   - ``sigma_max``, ``sigma_min`` = σ1, σ2 (the largest and smallest stretch of a direction);
-  - ``flipped``: the triangle's 2D orientation is against that of the majority of the map (a fold).
+  - ``flipped``: the triangle's 2D orientation is against that of the whole map (the sign of its
+    total signed area, which for a map of a disc with its rim drawn as a simple curve is the
+    rim's orientation); zero-area triangles are not counted. The one definition,
+    :func:`cardiac_unfold.mesh.geometry.flipped_faces`, also gives every unfold's ``n_flipped``.
 
 Summaries are weighted by 3D area (triangles) or by vertex area (one third of the incident
 triangles' area), so that a finely meshed region does not count more than a coarse one.

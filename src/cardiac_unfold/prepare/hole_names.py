@@ -19,6 +19,10 @@ The rule, in order:
    :func:`cardiac_unfold.prepare.auto.find_appendage`). Smaller holes are defects (no name).
 3. When geometry cannot name them (fewer than three openings besides the MV), the stored names,
    however incomplete.
+
+Not the same job as :func:`cardiac_unfold.prepare.auto.find_openings`, which *finds* the openings
+of a closed LA (zero-click) before any cut; it names them with the same geometric rules
+(:func:`cardiac_unfold.prepare.naming.name_openings`).
 """
 
 from __future__ import annotations
