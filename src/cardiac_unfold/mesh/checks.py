@@ -56,11 +56,13 @@ class MeshReport:
 
 
 def degenerate_faces(
-    V: np.ndarray, F: np.ndarray, *, rel_area: float = 1e-12, areas: np.ndarray | None = None
+    V: np.ndarray, F: np.ndarray, *, rel_area: float = geometry.DEGENERATE_REL_AREA,
+    areas: np.ndarray | None = None
 ) -> np.ndarray:
     """Boolean mask of zero-area triangles: a repeated index, or an area below ``rel_area`` times
-    the mean triangle area (scale-free, so the test means the same in mm, cm or m). ``areas``:
-    the triangle areas (any common factor, e.g. ``2 × area``) when already computed."""
+    the mean triangle area (scale-free, so the test means the same in mm, cm or m; the one
+    threshold of :data:`cardiac_unfold.mesh.geometry.DEGENERATE_REL_AREA`, as for 2D maps).
+    ``areas``: the triangle areas (any common factor, e.g. ``2 × area``) when already computed."""
     rep = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
     A = geometry.face_areas(V, F) if areas is None else np.asarray(areas)
     scale = float(A.mean()) if A.size else 1.0
