@@ -110,3 +110,19 @@ def test_flipped_faces_default_is_the_boundary_orientation_and_skips_zero_area()
     on_edge[4] = [0.5, 0.0]  # on the bottom edge: triangle 0 has zero area, no orientation
     assert degenerate_faces_2d(on_edge, F).tolist() == [True, False, False, False]
     assert not flipped_faces(on_edge, F).any()
+
+
+def test_a_nearly_degenerate_inverted_triangle_is_no_fold_for_la_nor_metrics():
+    # vertex 4 just below the bottom edge: triangle 0 is inverted with |area| 1e-13 of the mean,
+    # below the one threshold (1e-12; rounding is ~eps·sqrt(m) of the mean), so it has no
+    # orientation. Before, la (1e-12) called it degenerate while metrics (1e-14) counted a fold.
+    uv = np.array([[0.0, 0], [1, 0], [1, 1], [0, 1], [0.5, -5e-14]])
+    F = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    V = np.c_[uv, np.zeros(5)]
+    V[4] = [0.5, 0.3, 0.0]  # a proper triangle in 3D
+    assert degenerate_faces_2d(uv, F).tolist() == [True, False, False, False]
+    assert not flipped_faces(uv, F).any()
+    assert distortion(V, F, uv).n_flipped == 0
+    uv[4, 1] = -5e-11  # 1e-10 of the mean: a real (tiny) fold, counted by both
+    assert flipped_faces(uv, F).tolist() == [True, False, False, False]
+    assert distortion(V, F, uv).n_flipped == 1
