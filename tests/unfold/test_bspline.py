@@ -111,16 +111,83 @@ def test_round_trip_and_contract_on_the_la_phantom():
     assert geometry.face_areas(r.uv, out.F).sum() > 0 or r.mirrored
 
 
-def test_a_slice_with_several_contours_is_an_error_naming_it(hemi):
+def _crater(hemi):
     # a dome with a crater at its pole: planes between the crater floor (z = 6 mm) and its rim
     # (z ≈ 15.5 mm) cut the crater wall and the dome: two concentric contours, over more slices
     # than the END_SLICES_MAX that may be left to the pole
     V = hemi.V.copy()
     r2 = V[:, 0] ** 2 + V[:, 1] ** 2
     V[:, 2] -= 14.0 * np.exp(-r2 / 50.0) * (V[:, 2] / 20.0)
-    crater = hemi.replace(V=V)
-    with pytest.raises(TopologyError, match=r"slice \d+ of \d+ \(height \d+\.\d mm .* gives 2 contours"):
-        _quiet(unfold_la_bspline, crater)
+    return hemi.replace(V=V)
+
+
+def test_plane_slices_with_several_contours_are_an_error_naming_the_slice(hemi):
+    with pytest.raises(TopologyError, match=r"slice \d+ of \d+ \(height \d+\.\d mm .* gives 2"
+                       r" contours.*curved slices"):
+        _quiet(unfold_la_bspline, _crater(hemi), slicing="planes")
+    with pytest.raises(TopologyError, match="gives 2 contours"):  # a given direction: planes only
+        _quiet(unfold_la_bspline, _crater(hemi), direction=(0, 0, 1))
+
+
+def test_curved_slices_are_one_loop_each_where_planes_give_two(hemi):
+    # the harmonic height (clamped cotangent weights) has no extremum but its two poles (the
+    # discrete maximum principle), so every level set of it is one loop (module bspline_levels)
+    from cardiac_unfold.mesh import topology
+    from cardiac_unfold.unfold import bspline_levels
+
+    crater = _crater(hemi)
+    rim = topology.boundary_loops(crater.F, crater.n_vertices)[0]
+    Vc, Fc = bspline.smooth_caps(crater.V, crater.F, [rim])
+    top = int(np.argmax(crater.V[:, 2]))
+    f = bspline_levels.harmonic_height(Vc, Fc, [Vc.shape[0] - 1], [top])  # the rim cap's centre
+    assert set(bspline_levels.local_extrema(Fc, f, Vc.shape[0]).tolist()) <= {Vc.shape[0] - 1, top}
+    E = topology.unique_edges(Fc)
+    t = Vc[:, 2]
+    n_plane = [len(bspline._plane_contours(Vc, Fc, E, t, z)) for z in np.linspace(7, 15, 9)]
+    assert max(n_plane) == 2  # the planes through the crater wall give two
+    n_level = [len(bspline._plane_contours(Vc, Fc, E, f, c)) for c in np.linspace(0.01, 0.99, 99)]
+    assert n_level == [1] * 99
+    # the default falls back to them (the surface is built); the pit, deeper than the smooth
+    # surface can follow, folds the closest-point map: counted by the one function la uses
+    from cardiac_unfold.mesh import geometry
+
+    r = _quiet(unfold_la_bspline, crater)
+    assert r.slicing == "harmonic" and r.to_dict()["surface"]["slicing"] == "harmonic"
+    assert r.n_flipped == int(geometry.flipped_faces(r.uv, r.F).sum()) > 0
+
+
+def test_mean_separation_height_is_the_meridian_arc_on_a_hemisphere(hemi):
+    # f = 0 on the rim, 1 at the pole: by symmetry its level sets are parallels, and the height
+    # h(f) (coarea: area between level sets / their length) is the arc along the meridian from the
+    # rim, R·asin(z/R). Tolerance 0.6 mm: the mesh's 1.4 mm edges and the 512 f-bins
+    from cardiac_unfold.mesh import topology
+    from cardiac_unfold.unfold import bspline_levels
+
+    R = 20.0
+    rim = topology.boundary_loops(hemi.F, hemi.n_vertices)[0]
+    top = int(np.argmax(hemi.V[:, 2]))
+    f = bspline_levels.harmonic_height(hemi.V, hemi.F, rim, [top])
+    f_tab, h_tab = bspline_levels.height_table(hemi.V, hemi.F, f)
+    E = topology.unique_edges(hemi.F)
+    for h in (4.0, 10.0, 16.0, 22.0):
+        c = np.interp(h, h_tab, f_tab)
+        (P,) = bspline._plane_contours(hemi.V, hemi.F, E, f, c)
+        arc = R * np.arcsin(np.clip(P[:, 2] / R, -1, 1))
+        assert abs(arc.mean() - h) < 0.6, (h, arc.mean())
+    # the whole meridian, short by at most the pole's one-ring (edges ~1.4 mm: f jumps to 1
+    # across the fan of the pole vertex, where no level set is resolved)
+    assert -2.0 < h_tab[-1] - np.pi * R / 2 < 0.3, h_tab[-1]
+
+
+def test_seam_bowties_are_split_into_sectors():
+    # two triangles touching at vertex 0 only, and a third sharing an edge with the first: the
+    # vertex has two sectors; the second gets a copy, source = 0; everything else is unchanged
+    F = np.array([[0, 1, 2], [0, 3, 4], [1, 0, 5]])
+    F2, src = bspline.split_fans(F, 6)
+    np.testing.assert_array_equal(src, [0])
+    assert (F2 == 6).sum() == 1 and F2[1, 0] in (0, 6) and F2[0, 0] in (0, 6)
+    assert F2[0, 0] == F2[2, 1] and F2[1, 0] != F2[0, 0]  # the edge-sharing sector stays whole
+    np.testing.assert_array_equal(np.where(F2 == 6, 0, F2), F)
 
 
 @pytest.mark.parametrize(

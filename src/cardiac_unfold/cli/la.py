@@ -471,6 +471,8 @@ def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> i
             raise OptionError(f"--control-points {args.control_points!r}: expected NU,NV, e.g. 24,48")
     with stage(f"fitting a B-spline surface to {mesh.n_vertices:,} vertices"):
         res = unfold_la_bspline(mesh, direction=direction, control_points=cp, mv_near_xyz=mv_near)
+    failures += gate.check_map(res)  # a folded map is refused as for the mesh engine
+    gate.enforce(failures, force=args.force)
     result_mesh = res.mesh
     if opened is not None and "input_source_id" in result_mesh.point_data:
         pd = dict(result_mesh.point_data)
@@ -511,4 +513,6 @@ def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> i
         f" copies), {result_mesh.n_faces} triangles, {len(res.holes)} holes, {res.n_flipped} flipped;"
         f" fit error {fe['mean']:.2f} ± {fe['sd']:.2f} mm (max {fe['max']:.2f})"
     )
+    for f in failures:
+        print(f"  failed check (--force): {f.message}")
     return 0

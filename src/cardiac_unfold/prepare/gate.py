@@ -147,7 +147,11 @@ def check_map(unfold, layout_name: str | None = None) -> list[Failure]:
     n = int(getattr(unfold, "n_flipped", 0))
     if n == 0:
         return []
-    if layout_name == "template":
+    if getattr(unfold, "boundary", None) == "bspline":
+        fix = ("use --engine mesh (its default map does not fold); the B-spline map folds where the"
+               " mesh bulges away from the smooth surface, e.g. an appendage or vein left on: cut it"
+               " at its ostium (--pv NAME:X,Y,Z)")
+    elif layout_name == "template":
         fix = "use --layout standard (its map does not fold), or check the vein names"
     elif getattr(unfold, "method", "harmonic") != "harmonic":
         fix = "use the default --method harmonic (fold-free)"

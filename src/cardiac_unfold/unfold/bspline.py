@@ -100,6 +100,10 @@ _WARP_U, _WARP_V = 256, 1024
 #: at most this many slices at each end may give several contours (left to the pole)
 END_SLICES_MAX = 2
 DEGREE = 3
+#: how the LA is cut into contours: plane slices (the paper's), curved slices (level sets of a
+#: harmonic height, always single loops), or planes first and curved slices when no plane
+#: direction within 30 degrees of head-to-foot gives single loops without folds
+SLICINGS = ("auto", "planes", "harmonic")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -326,6 +330,7 @@ class BSplineUnfold:
     n_folded_projection: int = 0
     n_relaxed: int = 0
     tilt_deg: float = 0.0
+    slicing: str = "planes"
     mv_axis: np.ndarray | None = None
     timings: Mapping[str, float] = field(default_factory=dict)
     boundary: str = "bspline"
@@ -380,6 +385,7 @@ class BSplineUnfold:
                 "spacing_mm": self.spacing_mm,
                 "direction": self.direction.tolist(),
                 "tilt_from_head_to_foot_deg": self.tilt_deg,
+                "slicing": self.slicing,
                 "seam_direction": self.seam_direction.tolist(),
                 "mv_open_end": self.open_end,
                 "library": "scipy.interpolate (BSpline.design_matrix, make_interp_spline)",
@@ -528,6 +534,41 @@ def _grid_mesh(G: np.ndarray, u: np.ndarray, v: np.ndarray, *, pole_u0: bool, po
     return G.reshape(-1, 3), F.astype(np.int64), UV
 
 
+def split_fans(F: np.ndarray, n_vertices: int):
+    """Give every fan sector of a vertex its own vertex: where the seam cut leaves a vertex with
+    two sectors that only touch at it (a "bowtie": the seam passing twice through its one-ring,
+    e.g. beside a hole it opens), each sector but the first gets a copy.
+
+    The corners (face, vertex) around a vertex are joined across each interior edge that holds
+    that vertex; each connected set of corners is one sector. Returns ``(F_new, src)``: ``src``
+    (k,) the vertex each appended copy repeats (the first sector keeps the original index)."""
+    from scipy.sparse.csgraph import connected_components
+
+    m = F.shape[0]
+    pairs = topology.interior_halfedge_pairs(F)
+    h1, h2 = pairs[:, 0], pairs[:, 1]
+    f1, k1, f2, k2 = h1 // 3, h1 % 3, h2 // 3, h2 % 3
+    # half-edge (f, k) runs F[f, k] → F[f, k+1]; its twin runs the other way
+    a = np.r_[3 * f1 + k1, 3 * f1 + (k1 + 1) % 3]
+    b = np.r_[3 * f2 + (k2 + 1) % 3, 3 * f2 + k2]
+    G = sp.coo_matrix((np.ones(a.size), (a, b)), shape=(3 * m, 3 * m))
+    _, comp = connected_components(G, directed=False)
+    vert = F.ravel()
+    # one sector per (vertex, component); the first sector of each vertex keeps its index
+    key = np.unique(np.stack([vert, comp], axis=1), axis=0)
+    first = np.r_[True, key[1:, 0] != key[:-1, 0]]
+    extra = key[~first]
+    if extra.size == 0:
+        return F, np.empty(0, np.int64)
+    code = vert.astype(np.int64) * (3 * m) + comp
+    ecode = extra[:, 0].astype(np.int64) * (3 * m) + extra[:, 1]  # sorted (np.unique order)
+    pos = np.minimum(np.searchsorted(ecode, code), ecode.size - 1)
+    moved = ecode[pos] == code
+    Fn = vert.copy()
+    Fn[moved] = n_vertices + pos[moved]
+    return Fn.reshape(-1, 3), extra[:, 0].astype(np.int64)
+
+
 def _cut_seam(F: np.ndarray, param: np.ndarray, pole: np.ndarray):
     """Cut the mesh along the seam v = 0 ≡ 1.
 
@@ -634,6 +675,7 @@ def unfold_la_bspline(
     control_points: tuple[int, int] = CONTROL_POINTS,
     n_samples: int = N_SAMPLES,
     mv_near_xyz=None,
+    slicing: str = "auto",
 ) -> BSplineUnfold:
     """Flatten an LA opened at the MV through a trimmed cubic B-spline surface (Ma et al. 2012).
 
@@ -680,17 +722,70 @@ def unfold_la_bspline(
     >>> res.n_flipped, res.fit_error_summary()["mean"] < 0.5
     (0, True)
     """
-    if direction is not None:
-        return _unfold(mesh, direction, spacing_mm, curve_control_points, control_points,
-                       n_samples, mv_near_xyz, strict_ends=False)
-    args = (spacing_mm, curve_control_points, control_points, n_samples, mv_near_xyz)
+    if slicing not in SLICINGS:
+        raise OptionError(f"slicing {slicing!r}: use one of {', '.join(SLICINGS)}")
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"expected a cardiac_unfold Mesh; got {type(mesh).__name__}")
+    _check_options(direction, spacing_mm, curve_control_points, control_points, n_samples)
+    repaired, base = _repair(mesh)
+    res = _search(repaired, direction, slicing,
+                  (spacing_mm, curve_control_points, control_points, n_samples, mv_near_xyz))
+    if base is None:
+        return res
+    pd = dict(res.mesh.point_data)
+    pd["source_id"] = base[pd["source_id"]]  # indices into the mesh given, not the repaired one
+    out = res.mesh.replace(point_data=pd)
+    return dataclasses.replace(res, mesh=out, uv=out.point_data["uv"])
 
-    def attempt(d, tilt):
-        """(result, its warnings) or None when a slice gives several contours."""
+
+def _repair(mesh: Mesh):
+    """The mesh engine's safe repairs (:func:`cardiac_unfold.mesh.checks.repair`: duplicate or
+    zero-area triangles, pieces hanging on a non-manifold vertex, orientation), reported with a
+    warning, when the mesh needs them. Returns ``(mesh, base)``: ``base`` (n,) int64 the index of
+    each kept vertex in the given mesh (None when nothing changed)."""
+    from cardiac_unfold.mesh import checks
+
+    F, n = mesh.F, mesh.n_vertices
+    bh = topology.oriented_boundary(F, n)
+    if bh is not None and int(topology.connected_face_components(F, n).max()) == 0:
+        try:
+            topology.boundary_loops(F, n, halfedges=bh)
+            return mesh, None
+        except TopologyError:
+            pass
+    pd = dict(mesh.point_data)
+    sid = pd.pop("source_id", None)
+    rep = checks.repair(mesh.replace(point_data=pd), orient=bh is None)
+    base = np.asarray(rep.mesh.point_data["source_id"], dtype=np.int64)
+    pd = dict(rep.mesh.point_data)
+    if sid is None:
+        pd.pop("source_id")
+    else:
+        pd["source_id"] = np.asarray(sid)[base]
+    if rep.actions:
+        warnings.warn("repaired the mesh before fitting: " + "; ".join(rep.actions),
+                      CardiacUnfoldWarning, stacklevel=3)
+    return rep.mesh.replace(point_data=pd), base
+
+
+def _search(mesh, direction, slicing, args) -> BSplineUnfold:
+    """The slicing search of :func:`unfold_la_bspline` on a mesh that needs no repair."""
+    if slicing == "harmonic":
+        return _unfold(mesh, direction, *args, strict_ends=False, slicing="harmonic")
+    if direction is not None or slicing == "planes":
+        try:
+            return _unfold(mesh, direction, *args, strict_ends=False)
+        except _SliceError as e:
+            raise TopologyError(
+                f"{e}; or leave the slicing to the engine (curved slices, docs/bspline.md)"
+            ) from None
+
+    def attempt(d, tilt, how="planes"):
+        """(result, its warnings), or the exception when a slice gives several contours."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                res = _unfold(mesh, d, *args, strict_ends=True)
+                res = _unfold(mesh, d, *args, strict_ends=how == "planes", slicing=how)
             except (_EndsSplit, _SliceError) as e:
                 return e
         return dataclasses.replace(res, tilt_deg=tilt), caught
@@ -721,11 +816,17 @@ def unfold_la_bspline(
                     break
             if best is not None and best[0].n_flipped == 0:
                 break
-        if best is None:
-            if isinstance(ref, _SliceError):
-                # the slice of the default direction, named
-                raise TopologyError(f"{ref} (so do directions tilted by up to 30 degrees)") from None
-            return _unfold(mesh, d0, *args, strict_ends=False)
+        if best is None and isinstance(ref, _EndsSplit):
+            # only the end slices split: the plane slices with those ends left to the poles
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                best = _unfold(mesh, d0, *args, strict_ends=False), caught
+        if best is None or best[0].n_flipped:
+            # no plane direction gives single, fold-free contours: curved slices (level sets of
+            # a harmonic height between the same poles: one loop each by construction)
+            got = attempt(d0, 0.0, "harmonic")
+            if best is None or got[0].n_flipped < best[0].n_flipped:
+                best = got
     res, caught = best
     for w in caught:
         warnings.warn(w.message, w.category, stacklevel=2)
@@ -748,8 +849,63 @@ class _EndsSplit(Exception):
         self.direction, self.mv_axis = direction, mv_axis
 
 
+def _harmonic_contours(V, Vc, Fc, E, tc, rim, loops, open_end, spacing_mm):
+    """Curved contours (:mod:`.bspline_levels`): the level sets of the harmonic height between
+    the poles of the plane slicing — the lowest and the highest wall vertex along d (never a cap
+    or an ostium vertex, so no vein sits at a pole), or the MV rim as the bottom when it is the
+    first contour — at evenly spaced mean-separation heights ``spacing_mm`` apart.
+
+    Returns ``(contours, u_levels, top, bottom_pole)`` as the plane branch of :func:`_unfold`:
+    the rim first when ``open_end``, the heights (mm) of the bottom, the levels and the top."""
+    from cardiac_unfold.unfold.bspline_levels import harmonic_height, height_table
+
+    n = V.shape[0]
+    wall = np.ones(n, dtype=bool)
+    wall[np.concatenate(loops)] = False
+    ids = np.flatnonzero(wall)
+    i_top = int(ids[np.argmax(tc[ids])])
+    i_bot = int(ids[np.argmin(tc[ids])])
+    f = harmonic_height(Vc, Fc, rim if open_end else [i_bot], [i_top])
+    f_tab, h_tab = height_table(Vc, Fc, f)
+    H = float(h_tab[-1])
+    h_lev = np.arange(0.5 * spacing_mm, H - 0.25 * spacing_mm, spacing_mm)
+    if h_lev.size < 2:
+        raise TopologyError(
+            f"the LA is only {H:.1f} mm long between its poles: fewer than 2 slices at"
+            f" {spacing_mm:g} mm; give a smaller spacing"
+        )
+    f_lev = np.interp(h_lev, h_tab, f_tab)
+    eps = 1e-9
+    contours = []
+    for k, lev in enumerate(f_lev):
+        while np.any(np.abs(f - lev) < eps):  # no vertex exactly on the level
+            lev += 3 * eps
+        cs = _plane_contours(Vc, Fc, E, f, lev)
+        if len(cs) != 1:  # cannot happen with a harmonic f (maximum principle), but say so if it does
+            raise TopologyError(
+                f"curved slice {k + 1} of {f_lev.size} gives {len(cs)} contours: the harmonic height"
+                " has a spurious extremum (degenerate triangles?); repair the mesh or use --engine mesh"
+            )
+        contours.append(cs[0])
+    if open_end:
+        contours.insert(0, V[rim])
+    return contours, np.r_[0.0, h_lev, H], Vc[i_top], Vc[i_bot]
+
+
+def _contour_axes(contours, bottom, top, d, open_end) -> np.ndarray:
+    """Unit tangent of the centre line (the polyline through the bottom pole, the contours'
+    centroids and the top pole) at each contour, turned to agree with d."""
+    c = np.array([loop_centroid(P, np.arange(len(P))) for P in contours])
+    line = np.vstack([c[:1] if open_end else bottom[None], c, top[None]])
+    a = line[2:] - line[:-2]
+    a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
+    a[a @ d < 0] *= -1.0
+    return a
+
+
+
 def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n_samples,
-            mv_near_xyz, *, strict_ends: bool) -> BSplineUnfold:
+            mv_near_xyz, *, strict_ends: bool, slicing: str = "planes") -> BSplineUnfold:
     t0 = time.perf_counter()
     if not isinstance(mesh, Mesh):
         raise MeshError(f"expected a cardiac_unfold Mesh; got {type(mesh).__name__}")
@@ -817,92 +973,107 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
     if np.linalg.norm(s) < 1e-9:
         s = np.cross(d, [1.0, 0, 0]) if abs(d[0]) < 0.9 else np.cross(d, [0, 1.0, 0])
     e1 = _unit(s)
-    e2 = np.cross(d, e1)
 
     # --- contours ---------------------------------------------------------------------------------
     E = topology.unique_edges(Fc)
-    t_top = float(tc.max())
-    top = Vc[int(np.argmax(tc))]
-    if open_end:
-        t_first = float(t_rim.mean())
-        lo = float(t_rim.max()) + 0.5 * spacing_mm
+    if slicing == "harmonic":
+        contours, u_levels, top, bottom_pole = _harmonic_contours(
+            V, Vc, Fc, E, tc, rim, loops, open_end, spacing_mm)
+        t_first, t_top = float(u_levels[0]), float(u_levels[-1])
+        levels = u_levels[1:-1]
     else:
-        t_first = float(tc.min())
-        lo = t_first + 0.5 * spacing_mm
-    levels = np.arange(lo, t_top - 0.25 * spacing_mm, spacing_mm)
-    if levels.size < 2:
-        raise TopologyError(
-            f"the LA is only {t_top - t_first:.1f} mm long along the slicing direction: fewer than"
-            f" 2 slices at {spacing_mm:g} mm; give a smaller spacing"
-        )
-    eps = 1e-7 * max(extent, 1.0)
-    found = []
-    for lev in levels:
-        while np.any(np.abs(tc - lev) < eps):  # no vertex exactly on the plane
-            lev += 3 * eps
-        found.append(_plane_contours(Vc, Fc, E, tc, lev))
-    counts = np.array([len(cs) for cs in found])
-    single = np.flatnonzero(counts == 1)
-    if single.size < 2:
-        raise _SliceError(
-            f"fewer than 2 of the {levels.size} slices give one contour: give another"
-            " --slice-direction or cut the veins closer to their ostia",
-            d,
-            nrm,
-        )
-    # the end slices may cut the stumps of two veins apart (several small contours): those are
-    # left to the pole, at most END_SLICES_MAX of them per end; inside, several contours are an error
-    k0, k1 = int(single[0]), int(single[-1])
-    n_drop = (k0, levels.size - 1 - k1)
-    bad = np.flatnonzero(counts[k0:k1 + 1] != 1)
-    if bad.size or (not open_end and n_drop[0] > END_SLICES_MAX) or n_drop[1] > END_SLICES_MAX \
-            or (open_end and n_drop[0] > 0):
-        k = int(k0 + bad[0]) if bad.size else (k0 - 1 if n_drop[0] else k1 + 1)
-        raise _SliceError(
-            f"slice {k + 1} of {levels.size} (height {levels[k] - t_first:.1f} mm from the"
-            f" {'MV' if open_end else 'lowest point'} along the slicing direction) gives"
-            f" {counts[k]} contours, expected 1: cut the vein or appendage that protrudes there at"
-            " its ostium (--pv/--cut) or give another --slice-direction",
-            d,
-            nrm,
-        )
-    if any(n_drop) and strict_ends:
-        raise _EndsSplit(d, nrm)
-    if any(n_drop):
-        warnings.warn(
-            f"{n_drop[0]} slice(s) at the bottom and {n_drop[1]} at the top give several contours"
-            " (vein stumps side by side at the end of the atrium): that end is fitted by its pole",
-            CardiacUnfoldWarning,
-            stacklevel=2,
-        )
-    contours = [cs[0] for cs in found[k0:k1 + 1]]
-    if n_drop[1]:
-        beyond = tc > levels[k1]
-        top = Vc[beyond].mean(axis=0) + (t_top - tc[beyond].mean()) * d
-    if n_drop[0]:
-        t_low = float(tc.min())
-        below = tc < levels[k0]
-        bottom_pole = Vc[below].mean(axis=0) + (t_low - tc[below].mean()) * d
-    else:
-        bottom_pole = Vc[int(np.argmin(tc))]
-    levels = levels[k0:k1 + 1]
-    if open_end:
-        contours.insert(0, V[rim])
-    # orientation: counter-clockwise about d (right-handed), the same for every contour
+        t_top = float(tc.max())
+        top = Vc[int(np.argmax(tc))]
+        if open_end:
+            t_first = float(t_rim.mean())
+            lo = float(t_rim.max()) + 0.5 * spacing_mm
+        else:
+            t_first = float(tc.min())
+            lo = t_first + 0.5 * spacing_mm
+        levels = np.arange(lo, t_top - 0.25 * spacing_mm, spacing_mm)
+        if levels.size < 2:
+            raise TopologyError(
+                f"the LA is only {t_top - t_first:.1f} mm long along the slicing direction: fewer than"
+                f" 2 slices at {spacing_mm:g} mm; give a smaller spacing"
+            )
+        eps = 1e-7 * max(extent, 1.0)
+        found = []
+        for lev in levels:
+            while np.any(np.abs(tc - lev) < eps):  # no vertex exactly on the plane
+                lev += 3 * eps
+            found.append(_plane_contours(Vc, Fc, E, tc, lev))
+        counts = np.array([len(cs) for cs in found])
+        single = np.flatnonzero(counts == 1)
+        if single.size < 2:
+            raise _SliceError(
+                f"fewer than 2 of the {levels.size} slices give one contour: give another"
+                " --slice-direction or cut the veins closer to their ostia",
+                d,
+                nrm,
+            )
+        # the end slices may cut the stumps of two veins apart (several small contours): those are
+        # left to the pole, at most END_SLICES_MAX of them per end; inside, several contours are an error
+        k0, k1 = int(single[0]), int(single[-1])
+        n_drop = (k0, levels.size - 1 - k1)
+        bad = np.flatnonzero(counts[k0:k1 + 1] != 1)
+        if bad.size or (not open_end and n_drop[0] > END_SLICES_MAX) or n_drop[1] > END_SLICES_MAX \
+                or (open_end and n_drop[0] > 0):
+            k = int(k0 + bad[0]) if bad.size else (k0 - 1 if n_drop[0] else k1 + 1)
+            raise _SliceError(
+                f"slice {k + 1} of {levels.size} (height {levels[k] - t_first:.1f} mm from the"
+                f" {'MV' if open_end else 'lowest point'} along the slicing direction) gives"
+                f" {counts[k]} contours, expected 1: cut the vein or appendage that protrudes there at"
+                " its ostium (--pv/--cut) or give another --slice-direction",
+                d,
+                nrm,
+            )
+        if any(n_drop) and strict_ends:
+            raise _EndsSplit(d, nrm)
+        if any(n_drop):
+            warnings.warn(
+                f"{n_drop[0]} slice(s) at the bottom and {n_drop[1]} at the top give several contours"
+                " (vein stumps side by side at the end of the atrium): that end is fitted by its pole",
+                CardiacUnfoldWarning,
+                stacklevel=2,
+            )
+        contours = [cs[0] for cs in found[k0:k1 + 1]]
+        if n_drop[1]:
+            beyond = tc > levels[k1]
+            top = Vc[beyond].mean(axis=0) + (t_top - tc[beyond].mean()) * d
+        if n_drop[0]:
+            t_low = float(tc.min())
+            below = tc < levels[k0]
+            bottom_pole = Vc[below].mean(axis=0) + (t_low - tc[below].mean()) * d
+        else:
+            bottom_pole = Vc[int(np.argmin(tc))]
+        levels = levels[k0:k1 + 1]
+        if open_end:
+            contours.insert(0, V[rim])
+        u_levels = np.r_[t_first, levels, t_top]  # the rim (or bottom pole), slices, top pole
+    # orientation: counter-clockwise about the local axis (d for plane slices; the centre line
+    # through the contours' centroids for curved ones), the same for every contour
+    axes = _contour_axes(contours, bottom_pole, top, d, open_end) if slicing == "harmonic" \
+        else np.broadcast_to(d, (len(contours), 3))
+    areas = [np.cross(P - P.mean(axis=0), np.roll(P, -1, axis=0) - P.mean(axis=0)).sum(axis=0) @ a
+             for P, a in zip(contours, axes)]
+    # plane contours are oriented one by one; level sets come out of _plane_contours consistently
+    # oriented (f < level on the right), so they are flipped all or none (by the majority), which
+    # no contour wrapping round a bulge can upset; the MV rim (a mesh loop) is oriented on its own
+    flip = np.asarray(areas) < 0
+    if slicing == "harmonic":
+        flip[int(open_end):] = sum(np.sign(areas[int(open_end):])) < 0
     samples = []
-    for P in contours:
-        c = P.mean(axis=0)
-        area = np.cross(P - c, np.roll(P, -1, axis=0) - c).sum(axis=0) @ d
-        if area < 0:
+    for P, a, fl in zip(contours, axes, flip):
+        if fl:
             P = P[::-1]
         c = loop_centroid(P, np.arange(len(P)))
-        k, p0 = _start_on_seam(P, c, e1, e2)
+        f1 = _unit(e1 - (e1 @ a) * a)
+        k, p0 = _start_on_seam(P, c, f1, np.cross(a, f1))
         samples.append(_resample_closed(P, p0, k, n_samples))
     S = np.stack(samples)  # (K, n_samples, 3)
     if not open_end:  # the bottom pole
         S = np.concatenate([np.broadcast_to(bottom_pole, (1, n_samples, 3)), S])
     S = np.concatenate([S, np.broadcast_to(top, (1, n_samples, 3))])
-    u_levels = np.r_[t_first, levels, t_top]  # the rim (or bottom pole), slices, top pole
     u_k = (u_levels - u_levels[0]) / (u_levels[-1] - u_levels[0])
     t_contours = time.perf_counter()
 
@@ -949,6 +1120,11 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
     width = np.interp(param[:, 0], tables[0], tables[2][:, -1] - tables[2][:, 0]) / 2.0
     pole = width < 1e-6 * max(extent, 1.0) + 0.05 * spacing_mm
     F2, dup_src, dup_param = _cut_seam(F, param, pole)
+    F2, fan_src = split_fans(F2, n + dup_src.size)
+    if fan_src.size:  # copies of seam copies repeat the input vertex they copy
+        all_src = np.r_[np.arange(n), dup_src]
+        dup_param = np.concatenate([dup_param, np.r_[param, dup_param][fan_src]])
+        dup_src = np.r_[dup_src, all_src[fan_src]]
     param_all = np.concatenate([param, dup_param])
     xy = warp(param_all, tables)
     # seen from outside: outward faces counter-clockwise in 2D
@@ -1050,6 +1226,7 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
         control_points=(nu, nv),
         n_folded_projection=n_fold0,
         mv_axis=nrm,
+        slicing=slicing,
         n_relaxed=n_moved,
         timings=timings,
     )
