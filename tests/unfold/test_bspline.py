@@ -247,3 +247,26 @@ def test_real_atria_meet_the_fit_target_without_folds(shared_data, mesh_rel, mv_
             continue
         ratio = loop_length(np.c_[r.uv, np.zeros(len(r.uv))], h.vertices) / h.perimeter_mm
         assert 0.6 < ratio < 1.8, ratio
+
+
+def test_sum_mock_la_through_curved_slices(shared_data):
+    # SUM's mock LA: every plane direction within 30 degrees of head-to-foot gives a slice with two
+    # contours (the appendage region and the long vein stumps), so the engine slices along the
+    # harmonic height; measured 0.34 ± 0.37 mm, 0 folds (docs/bspline.md); 0.5 mm is the issue's
+    # target. Opened zero-click (its appendage cut), as `la` does with no option
+    from cardiac_unfold.mesh.io import read_mesh
+    from cardiac_unfold.prepare import gate
+    from cardiac_unfold.prepare.cut import open_la
+
+    mesh = read_mesh(shared_data("sum_tobon_gomez/data/lat/mock_lat.vtk"))
+    opened = _quiet(open_la, mesh, auto=True).mesh
+    with pytest.raises(TopologyError, match="gives 2 contours"):
+        _quiet(unfold_la_bspline, opened, slicing="planes")
+    r = _quiet(unfold_la_bspline, opened)
+    assert r.slicing == "harmonic"
+    assert r.fit_error_summary()["mean"] <= 0.5, r.fit_error_summary()
+    assert r.n_flipped == 0 and gate.check_map(r) == []
+    assert len(r.trimming) == 6  # 4 PVs, the LAA, the MV (capped: not perpendicular to d)
+    # the output's boundary is manifold (seam bowties split): its loops can be drawn
+    loops, _ = r.map_loops()
+    assert len(loops) >= 2
