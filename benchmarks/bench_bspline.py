@@ -50,7 +50,25 @@ def cases(edge_mm_b002: float = 1.0):
     if sum_.exists():
         pts = {"RIPV": (222.2, 182.1, 132.9), "RSPV": (244.3, 205.8, 134.5),
                "LSPV": (257.0, 185.2, 57.9), "LIPV": (239.6, 157.2, 62.8)}
-        yield "SUM mock LA (4 seeds, LAA not cut)", open_la(read_mesh(sum_), points=pts).mesh
+        m = read_mesh(sum_)
+        yield "SUM mock LA (zero-click)", open_la(m.replace(point_data={}), auto=True).mesh
+        yield "SUM mock LA (4 seeds + LAA point)", open_la(
+            m, points={**pts, "LAA": (222.0, 180.3, 67.0)}).mesh
+        yield "SUM mock LA (4 seeds, LAA not cut)", open_la(m, points=pts).mesh
+    # the open atria of ../shared/data (benchmarks/prepare_verify.py): flattened as given
+    for name, rel in OPEN:
+        if (DATA / rel).exists():
+            yield name, read_mesh(DATA / rel)
+
+
+OPEN = [
+    ("four-chamber LA (open)", "pyansys_heart_la/la_endo.vtk"),
+    ("SUM atlas (open)", "sum_tobon_gomez/atlas/affine_average_clipped_shortpvs.vtk"),
+    ("b002 gt_std (open)", "lasc2013_b002/data/mri/testing/b002/gt_std_mesh.vtp"),
+    ("b003 (open)", "vampy_lasc_b003/models/atrium/atrium.vtp"),
+    *[(f"shape-cohort LA {i} (open)", f"lsprior_la_shapes/LA_with_fibers_{i}.vtk")
+      for i in range(1, 6)],
+]
 
 
 def measures(V, F, uv, loops_3d) -> dict:
@@ -69,29 +87,32 @@ def uv_pad(uv):
     return np.c_[uv, np.zeros(len(uv))]
 
 
-def compare(name, mesh) -> dict:
+def compare(name, mesh, tradeoff: bool = True) -> dict:
     from cardiac_unfold.anatomy import OSTIUM_CODES
+    from cardiac_unfold.prepare import gate
     from cardiac_unfold.unfold.bspline import unfold_la_bspline
     from cardiac_unfold.unfold.layout import unfold_la_standard
 
     row = {"case": name, "n_vertices": mesh.n_vertices}
-    code = mesh.point_data["ostium"]
+    code = mesh.point_data.get("ostium")  # open atria as given: no names, no vein scale
+    pv_codes = [OSTIUM_CODES[k] for k in ("LSPV", "LIPV", "RSPV", "RIPV")]
+
+    def pvs(holes):
+        return [h.vertices for h in holes if code is not None and int(code[h.vertices[0]]) in pv_codes]
+
     t0 = time.perf_counter()
-    res, _ = unfold_la_standard(mesh, boundary="square")
+    res, _ = unfold_la_standard(mesh, boundary="square", keep_largest=True)
     row["mesh_s"] = time.perf_counter() - t0
-    pv = [h.vertices for h in res.holes
-          if int(code[h.vertices[0]]) in [OSTIUM_CODES[k] for k in ("LSPV", "LIPV", "RSPV", "RIPV")]]
-    row["mesh"] = measures(res.V, res.F, res.uv, pv)
+    row["mesh"] = measures(res.V, res.F, res.uv, pvs(res.holes))
     try:
         t0 = time.perf_counter()
         b = unfold_la_bspline(mesh)
         row["bspline_s"] = time.perf_counter() - t0
-        pvb = [h.vertices for h in b.holes
-               if int(code[h.vertices[0]]) in [OSTIUM_CODES[k] for k in ("LSPV", "LIPV", "RSPV", "RIPV")]]
-        row["bspline"] = measures(b.V, b.F, b.uv, pvb) | {"fit_error_mm": b.fit_error_summary(),
-                                                         "relaxed": b.n_relaxed}
+        row["bspline"] = measures(b.V, b.F, b.uv, pvs(b.holes)) | {
+            "fit_error_mm": b.fit_error_summary(), "relaxed": b.n_relaxed, "slicing": b.slicing,
+            "tilt_deg": b.tilt_deg, "gate": [f.message + "; " + f.fix for f in gate.check_map(b)]}
         row["tradeoff"] = {}
-        for cp in [(6, 12), (8, 16), (10, 20), (12, 24), (16, 32), (24, 48)]:
+        for cp in [(6, 12), (8, 16), (10, 20), (12, 24), (16, 32), (24, 48)] if tradeoff else []:
             r = unfold_la_bspline(mesh, control_points=cp)
             row["tradeoff"][f"{cp[1]}x{cp[0]}"] = {**{k: round(v, 3) for k, v in
                                                       r.fit_error_summary().items()},
@@ -105,11 +126,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", default=None)
     ap.add_argument("--skip-100k", action="store_true")
+    ap.add_argument("--only", default=None, help="cases whose name contains this text")
+    ap.add_argument("--no-tradeoff", action="store_true", help="skip the control-point sweep")
+    ap.add_argument("--write-100k", default=None,
+                    help="write the opened 96 890-vertex b002 here (to time `la` on it) and stop")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
+    if args.write_100k:
+        from cardiac_unfold.mesh.io import write_mesh
+        from cardiac_unfold.prepare.cut import open_la
+        from cardiac_unfold.prepare.mitral import read_mitral_plane
+        from cardiac_unfold.prepare.volume import surface_from_labels
+
+        m = surface_from_labels(B002 / "gt_noclip.mhd", edge_mm=0.35)
+        write_mesh(open_la(m, labels=True, mv_plane=read_mitral_plane(B002 / "mitralplane.csv")).mesh,
+                   args.write_100k)
+        return 0
     rows = []
     for name, mesh in cases():
-        rows.append(compare(name, mesh))
+        if args.only and args.only not in name:
+            continue
+        rows.append(compare(name, mesh, tradeoff=not args.no_tradeoff and "open" not in name))
         print(json.dumps(rows[-1]), flush=True)
     if not args.skip_100k and B002.exists():
         from cardiac_unfold.prepare.cut import open_la

@@ -148,9 +148,11 @@ def check_map(unfold, layout_name: str | None = None) -> list[Failure]:
     if n == 0:
         return []
     if getattr(unfold, "boundary", None) == "bspline":
-        fix = ("use --engine mesh (its default map does not fold); the B-spline map folds where the"
-               " mesh bulges away from the smooth surface, e.g. an appendage or vein left on: cut it"
-               " at its ostium (--pv NAME:X,Y,Z)")
+        why = unfold.fold_reason() if hasattr(unfold, "fold_reason") else ""
+        fix = (f"{why + ': ' if why else ''}an appendage or a vein sleeve left on bulges away from"
+               " the smooth B-spline surface; cut it at its ostium (give the closed LA, with --pv"
+               " NAME:X,Y,Z for that vein or appendage) or use --engine mesh (its default map does"
+               " not fold)")
     elif layout_name == "template":
         fix = "use --layout standard (its map does not fold), or check the vein names"
     elif getattr(unfold, "method", "harmonic") != "harmonic":

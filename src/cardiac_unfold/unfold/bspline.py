@@ -361,6 +361,26 @@ class BSplineUnfold:
             names.append(inv.get(int(np.bincount(nz).argmax()), "") if named else "")
         return loops, names
 
+    def fold_reason(self) -> str:
+        """Where and why the map folds, for the error message: the largest fit error on the
+        folded triangles and the holes within 10 mm of them (named from ``ostium``, else by
+        perimeter). "" when nothing is folded."""
+        bad = geometry.flipped_faces(self.uv, self.F)
+        if not bad.any():
+            return ""
+        vid = np.unique(self.F[bad])
+        code = self.mesh.point_data.get("ostium")
+        inv = {c: k for k, c in OSTIUM_CODES.items()}
+        near = []
+        for h in self.holes:
+            dist = np.linalg.norm(self.V[vid][:, None] - self.V[h.vertices][None], axis=2).min()
+            if dist <= 10.0:
+                c = int(np.asarray(code)[h.vertices[0]]) if code is not None else 0
+                near.append(inv.get(c, "") if c > 1 else f"the {h.perimeter_mm:.0f} mm hole")
+        where = f" beside {', '.join(near)}" if near else ""
+        return (f"the mesh is up to {float(self.fit_error_mm[vid].max()):.1f} mm off the smooth"
+                f" surface where it folds{where}")
+
     def fit_error_summary(self) -> dict:
         """``{mean, sd, max}`` of the fit error over the input's vertices (mm)."""
         e = self.fit_error_mm[: self.n_input]
@@ -544,6 +564,9 @@ def split_fans(F: np.ndarray, n_vertices: int):
     (k,) the vertex each appended copy repeats (the first sector keeps the original index)."""
     from scipy.sparse.csgraph import connected_components
 
+    bh = topology.boundary_halfedges(F)
+    if bh.size == 0 or np.bincount(bh[:, 0]).max() <= 1:  # no bowtie (the usual case): 10x cheaper
+        return F, np.empty(0, np.int64)
     m = F.shape[0]
     pairs = topology.interior_halfedge_pairs(F)
     h1, h2 = pairs[:, 0], pairs[:, 1]
