@@ -803,12 +803,14 @@ def _search(mesh, direction, slicing, args) -> BSplineUnfold:
                 f"{e}; or leave the slicing to the engine (curved slices, docs/bspline.md)"
             ) from None
 
+    caps: dict = {}  # smooth caps, computed once per kind of bottom end
+
     def attempt(d, tilt, how="planes"):
         """(result, its warnings), or the exception when a slice gives several contours."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                res = _unfold(mesh, d, *args, strict_ends=how == "planes", slicing=how)
+                res = _unfold(mesh, d, *args, strict_ends=how == "planes", slicing=how, caps=caps)
             except (_EndsSplit, _SliceError) as e:
                 return e
         return dataclasses.replace(res, tilt_deg=tilt), caught
@@ -843,7 +845,7 @@ def _search(mesh, direction, slicing, args) -> BSplineUnfold:
             # only the end slices split: the plane slices with those ends left to the poles
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                best = _unfold(mesh, d0, *args, strict_ends=False), caught
+                best = _unfold(mesh, d0, *args, strict_ends=False, caps=caps), caught
         if best is None or best[0].n_flipped:
             # no plane direction gives single, fold-free contours: curved slices (level sets of
             # a harmonic height between the same poles: one loop each by construction)
@@ -928,7 +930,8 @@ def _contour_axes(contours, bottom, top, d, open_end) -> np.ndarray:
 
 
 def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n_samples,
-            mv_near_xyz, *, strict_ends: bool, slicing: str = "planes") -> BSplineUnfold:
+            mv_near_xyz, *, strict_ends: bool, slicing: str = "planes",
+            caps: dict | None = None) -> BSplineUnfold:
     t0 = time.perf_counter()
     if not isinstance(mesh, Mesh):
         raise MeshError(f"expected a cardiac_unfold Mesh; got {type(mesh).__name__}")
@@ -984,7 +987,11 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
         t_rim.max() - t_rim.min() <= 0.5 * spacing_mm and t_all.min() >= t_rim.min() - spacing_mm
     )
     cap_loops = others if open_end else [rim, *others]
-    Vc, Fc = smooth_caps(V, F, cap_loops)
+    # the caps depend on the direction only through open_end: shared by the search's attempts
+    caps = {} if caps is None else caps
+    if open_end not in caps:
+        caps[open_end] = smooth_caps(V, F, cap_loops)
+    Vc, Fc = caps[open_end]
     tc = Vc @ d
     # seam: away from the veins (anterior); without holes, the rim's first principal axis
     pv = [lp for lp, nm in zip(others, names) if nm in ("LSPV", "LIPV", "RSPV", "RIPV")] or others
