@@ -18,7 +18,10 @@ Method
    direction nearest to it (tilted by 10°, 20°, 30° towards / away from the valve, then sideways)
    whose every slice is one contour is used (``tilt_deg``); failing that, the error for the
    head-to-foot slices. The same search runs when a direction's map has folded triangles: the
-   first fold-free one is kept, else the one with the fewest folds. The MV is capped and trimmed like the veins unless its rim is planar and
+   first fold-free one is kept, else the one with the fewest folds. When no plane direction gives
+   single contours without folds, the contours are *curved*: the level sets of a harmonic height
+   between the same two poles, one loop each by the maximum principle
+   (:mod:`.bspline_levels`; ``slicing = "harmonic"``). The MV is capped and trimmed like the veins unless its rim is planar and
    perpendicular to the direction at the bottom end (then it is the first contour itself).
 2. **Curve fit** (Fig. 3B). Every contour is resampled at ``n_samples`` points evenly spaced by
    arc length from a start point on the half-plane through the contour's centroid in a fixed
@@ -284,7 +287,9 @@ class BSplineUnfold:
     ----------
     mesh : Mesh
         The surface that was flattened (the input cut along the seam: ``n_input`` input vertices in
-        input order, then the duplicated seam vertices), real triangles only, point arrays ``uv``
+        input order, then the duplicated seam vertices and the copies that split a bowtie the
+        cut left, :func:`split_fans`; ``source_id`` gives each row's index in the mesh passed in,
+        also after the mesh engine's safe repairs), real triangles only, point arrays ``uv``
         (n, 2) float64 mm, ``param`` (n, 2) float64 (the surface parameters (u, v) ∈ [0, 1]),
         ``fit_error_mm`` (n,) float64 mm, ``source_id`` (n,) int64 and every input array.
     uv : (n, 2) float64, mm
@@ -301,8 +306,11 @@ class BSplineUnfold:
     direction : (3,) float64
         Slicing direction used (unit); ``tilt_deg`` its angle from the head-to-foot default when
         the default had to be tilted (see :func:`unfold_la_bspline`).
+    slicing : str
+        ``"planes"`` (the paper's plane sections) or ``"harmonic"`` (curved slices).
     n_flipped : int
-        Folded triangles of the final map (as ``la`` counts them); ``n_folded_projection`` before
+        Folded triangles of the final map (as ``la`` counts them:
+        :func:`~cardiac_unfold.mesh.geometry.flipped_faces`); ``n_folded_projection`` before
         the local relaxation, ``n_relaxed`` the vertices it moved.
     scale : float
         Uniform factor applied to the arc-length map so 2D area = 3D area (dimensionless).
@@ -709,7 +717,7 @@ def unfold_la_bspline(
         :func:`cardiac_unfold.prepare.cut.open_la`). The MV rim is the loop named MV in point array
         ``ostium``, else the loop nearest ``mv_near_xyz``, else the longest.
     direction : (3,) float, optional
-        Slicing direction. Default: the MV axis (rim plane normal, pointing into the atrium).
+        Slicing direction (planes only). Default: foot → head (module docstring).
     spacing_mm : float, mm
         Distance between the slicing planes (default 2 mm).
     curve_control_points : int
@@ -720,6 +728,10 @@ def unfold_la_bspline(
     n_samples : int
         Points per contour for the curve fit (evenly spaced by arc length).
     mv_near_xyz : (3,) float, mm, optional
+    slicing : {"auto", "planes", "harmonic"}
+        ``"auto"``: plane slices (the default direction, then the tilted ones), and the curved
+        slices of :mod:`.bspline_levels` when no plane direction gives single, fold-free contours;
+        ``"planes"`` / ``"harmonic"``: only those. A given ``direction`` slices by planes only.
 
     Returns
     -------
@@ -728,8 +740,8 @@ def unfold_la_bspline(
     Raises
     ------
     TopologyError
-        A closed surface (open it first), several components, or a slice giving several contours
-        (the message names the slice and its height).
+        A closed surface (open it first), several components, or (plane slices only) a slice
+        giving several contours (the message names the slice and its height).
     OptionError
         Bad option values.
 
