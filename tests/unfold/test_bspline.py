@@ -270,3 +270,19 @@ def test_sum_mock_la_through_curved_slices(shared_data):
     # the output's boundary is manifold (seam bowties split): its loops can be drawn
     loops, _ = r.map_loops()
     assert len(loops) >= 2
+
+
+def test_a_mesh_needing_repair_is_repaired_and_source_id_indexes_the_input():
+    # a stray 3-vertex speck placed *before* the atrium's vertices: the mesh engine's safe repairs
+    # drop it (reported), and source_id of every output row still indexes the mesh passed in
+    m = phantoms.la(edge_mm=3.0).mesh
+    speck = m.V[:3] + np.array([200.0, 0, 0]) + np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]])
+    F = np.vstack([m.F + 3, [[0, 1, 2]]])
+    pd = {k: np.concatenate([np.asarray(a)[:3], a]) for k, a in m.point_data.items()}
+    bad = m.replace(V=np.vstack([speck, m.V]), F=F, point_data=pd)
+    with pytest.warns(Warning, match="repaired the mesh before fitting: dropped 1 stray speck"):
+        r = unfold_la_bspline(bad)
+    sid = r.mesh.point_data["source_id"]
+    np.testing.assert_array_equal(sid[: m.n_vertices], np.arange(3, m.n_vertices + 3))
+    np.testing.assert_array_equal(r.mesh.V, bad.V[sid])
+    assert r.n_flipped == 0 and r.fit_error_summary()["mean"] < 0.5

@@ -470,7 +470,8 @@ def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> i
         if len(cp) != 2:
             raise OptionError(f"--control-points {args.control_points!r}: expected NU,NV, e.g. 24,48")
     with stage(f"fitting a B-spline surface to {mesh.n_vertices:,} vertices"):
-        res = unfold_la_bspline(mesh, direction=direction, control_points=cp, mv_near_xyz=mv_near)
+        res = unfold_la_bspline(mesh, direction=direction, control_points=cp, mv_near_xyz=mv_near,
+                                keep_largest=args.keep_largest)
     failures += gate.check_map(res)  # a folded map is refused as for the mesh engine
     gate.enforce(failures, force=args.force)
     result_mesh = res.mesh

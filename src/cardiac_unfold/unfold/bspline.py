@@ -707,6 +707,7 @@ def unfold_la_bspline(
     n_samples: int = N_SAMPLES,
     mv_near_xyz=None,
     slicing: str = "auto",
+    keep_largest: bool = False,
 ) -> BSplineUnfold:
     """Flatten an LA opened at the MV through a trimmed cubic B-spline surface (Ma et al. 2012).
 
@@ -732,6 +733,9 @@ def unfold_la_bspline(
         ``"auto"``: plane slices (the default direction, then the tilted ones), and the curved
         slices of :mod:`.bspline_levels` when no plane direction gives single, fold-free contours;
         ``"planes"`` / ``"harmonic"``: only those. A given ``direction`` slices by planes only.
+    keep_largest : bool
+        Keep only the largest connected component (else several components are an error), as
+        the mesh engine's option.
 
     Returns
     -------
@@ -762,7 +766,7 @@ def unfold_la_bspline(
     if not isinstance(mesh, Mesh):
         raise MeshError(f"expected a cardiac_unfold Mesh; got {type(mesh).__name__}")
     _check_options(direction, spacing_mm, curve_control_points, control_points, n_samples)
-    repaired, base = _repair(mesh)
+    repaired, base = _repair(mesh, keep_largest)
     res = _search(repaired, direction, slicing,
                   (spacing_mm, curve_control_points, control_points, n_samples, mv_near_xyz))
     if base is None:
@@ -773,7 +777,7 @@ def unfold_la_bspline(
     return dataclasses.replace(res, mesh=out, uv=out.point_data["uv"])
 
 
-def _repair(mesh: Mesh):
+def _repair(mesh: Mesh, keep_largest: bool = False):
     """The mesh engine's safe repairs (:func:`cardiac_unfold.mesh.checks.repair`: duplicate or
     zero-area triangles, pieces hanging on a non-manifold vertex, orientation), reported with a
     warning, when the mesh needs them. Returns ``(mesh, base)``: ``base`` (n,) int64 the index of
@@ -790,7 +794,7 @@ def _repair(mesh: Mesh):
             pass
     pd = dict(mesh.point_data)
     sid = pd.pop("source_id", None)
-    rep = checks.repair(mesh.replace(point_data=pd), orient=bh is None)
+    rep = checks.repair(mesh.replace(point_data=pd), keep_largest=keep_largest, orient=bh is None)
     base = np.asarray(rep.mesh.point_data["source_id"], dtype=np.int64)
     pd = dict(rep.mesh.point_data)
     if sid is None:
