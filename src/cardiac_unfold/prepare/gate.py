@@ -147,7 +147,13 @@ def check_map(unfold, layout_name: str | None = None) -> list[Failure]:
     n = int(getattr(unfold, "n_flipped", 0))
     if n == 0:
         return []
-    if layout_name == "template":
+    if getattr(unfold, "boundary", None) == "bspline":
+        why = unfold.fold_reason() if hasattr(unfold, "fold_reason") else ""
+        fix = (f"{why + ': ' if why else ''}an appendage or a vein sleeve left on bulges away from"
+               " the smooth B-spline surface; cut it at its ostium (give the closed LA, with --pv"
+               " NAME:X,Y,Z for that vein or appendage) or use --engine mesh (its default map does"
+               " not fold)")
+    elif layout_name == "template":
         fix = "use --layout standard (its map does not fold), or check the vein names"
     elif getattr(unfold, "method", "harmonic") != "harmonic":
         fix = "use the default --method harmonic (fold-free)"
