@@ -647,3 +647,48 @@ def test_open_la_names_its_loops_like_an_opened_la():
     on_loop = np.zeros(ph.mesh.n_vertices, bool)
     on_loop[np.concatenate(loops)] = True
     assert (code[~on_loop] == 0).all()
+
+
+@pytest.mark.parametrize("edge_mm", [1.5, 3.0])
+def test_open_la_is_the_analytic_cut_checked_without_the_projects_topology(edge_mm):
+    # The open phantom is built with prepare.cut.prune_cut, itself under test. Independent check:
+    # (1) its faces are the closed phantom's faces with no vertex labelled vein/LAA and none
+    #     beyond the MV plane (the documented rule, applied here directly), minus the few
+    #     triangles the cleaning drops (ears, bowtie fans): measured 2 of 3 975 (1.5 mm), 3 of
+    #     926 (3 mm), asserted ≤ 1 %, each touching the rule's own cut boundary;
+    # (2) its topology, counted here with plain edge counting and scipy's connected components:
+    #     one piece, every boundary vertex on exactly two boundary edges (simple loops), six
+    #     loops, Euler characteristic V − E + F = 2 − 6 (a sphere with six holes).
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    closed = phantoms.la(closed=True, edge_mm=edge_mm)
+    open_ = phantoms.la(closed=False, edge_mm=edge_mm)
+    V, F = closed.mesh.V, closed.mesh.F
+    lab = closed.mesh.point_data["autolabels"]
+    drop = (lab != phantoms.LASC_LABELS["body"]) | ((V - closed.mv.center) @ closed.mv.normal > 0)
+    rule = ~drop[F].any(axis=1)
+    key = {tuple(f): i for i, f in enumerate(np.sort(F, axis=1).tolist())}
+    sid = open_.mesh.point_data["source_id"]
+    kept = np.array([key[tuple(f)] for f in np.sort(sid[open_.mesh.F], axis=1).tolist()])
+    assert rule[kept].all()  # nothing outside the rule
+    extra = np.setdiff1d(np.flatnonzero(rule), kept)
+    assert extra.size <= 0.01 * rule.sum(), extra.size
+    cut_edge_vertex = np.zeros(len(V), bool)  # vertices of the rule's faces that touch a dropped one
+    cut_edge_vertex[np.unique(F[~rule])] = True
+    assert cut_edge_vertex[F[extra]].any(axis=1).all()
+
+    m = open_.mesh
+    E = np.sort(np.r_[m.F[:, [0, 1]], m.F[:, [1, 2]], m.F[:, [2, 0]]], axis=1)
+    edges, count = np.unique(E, axis=0, return_counts=True)
+    assert set(count.tolist()) == {1, 2}  # manifold: each edge in one or two triangles
+    bnd = edges[count == 1]
+    deg = np.bincount(bnd.ravel(), minlength=m.n_vertices)
+    assert set(np.unique(deg).tolist()) == {0, 2}  # no bowtie vertex
+    n = m.n_vertices
+    adj = sp.coo_matrix((np.ones(len(bnd)), (bnd[:, 0], bnd[:, 1])), shape=(n, n))
+    _, comp = connected_components(adj, directed=False)
+    assert len(np.unique(comp[deg == 2])) == 6  # six boundary loops
+    tri = sp.coo_matrix((np.ones(3 * len(m.F)), (np.repeat(np.arange(len(m.F)), 3), m.F.ravel())))
+    assert connected_components(tri @ tri.T, directed=False)[0] == 1  # one piece
+    assert n - len(edges) + len(m.F) == 2 - 6

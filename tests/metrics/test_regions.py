@@ -96,13 +96,17 @@ def test_sidecar_errors(la, tmp_path):
 
 
 def test_openings_from_the_ostium_array(la):
-    # 'cardiac-unfold prepare' (and the open phantom) mark loop vertices with 'ostium' codes
-    _, res, _ = la
-    if "ostium" not in res.mesh.point_data:
-        pytest.skip("this phantom version has no 'ostium' array")
+    # 'cardiac-unfold prepare' and the open phantom mark loop vertices with 'ostium' codes (the
+    # phantom always does: phantoms.la's docstring); the unfold carries the array through
+    ph, res, _ = la
+    assert "ostium" in res.mesh.point_data
     op = reg.find_openings(res.mesh, res.uv)
     assert op.naming == "ostium"
     assert sorted(op.named()) == sorted(reg.OPENING_NAMES)
+    # each named hole is the one cut at that ostium of the construction: its rim's centroid
+    # lies within one edge (1.5 mm) of the ostium centre (measured 0.53–0.83 mm)
+    for n, h in op.named().items():
+        assert np.linalg.norm(np.asarray(h.centroid_mm) - ph.ostia[n].center) < 1.5, n
 
 
 def test_sidecar_formats(tmp_path):
@@ -167,7 +171,19 @@ def test_lesion_rings_fall_back_to_heat_without_potpourri3d(monkeypatch):
     op = reg.find_openings(m, m.V[:, :2], named={"LSPV": [0.0, 0.0, 0.0]})
     monkeypatch.setitem(sys.modules, "potpourri3d", None)
     (r,) = reg.lesion_rings(m.V, m.F, m.V[:, :2], op, n_points=8)  # method "auto"
-    np.testing.assert_array_equal(r.d3_mm, 5.0)  # the heat iso-line value
+    # Truth on a flat mesh: a point's geodesic distance to the hole is its distance to the rim
+    # polyline in the plane (computed here, point to segment). The map is the identity, so the
+    # map distance d2 is that truth. The heat method's 5 mm iso-line (its d3) lies closer to
+    # this small hole than 5 mm: it overestimates short distances (measured mean 4.73 mm, 5 %).
+    rim = m.V[op.named()["LSPV"].vertices, :2]
+    a, b = rim, np.roll(rim, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("pkj,kj->pk", r.xyz[:, None, :2] - a, ab) / (ab**2).sum(axis=1), 0, 1)
+    truth = np.linalg.norm(r.xyz[:, None, :2] - (a + t[..., None] * ab), axis=2).min(axis=1)
+    np.testing.assert_allclose(r.d2_mm, truth, rtol=1e-9)
+    np.testing.assert_allclose(r.ratio, truth / r.d3_mm, rtol=1e-12)
+    assert 4.0 < truth.mean() < 5.0 and np.all(truth < 5.5)
+    assert np.all(r.d3_mm == r.ring_mm)  # the heat value: no exact geodesics without potpourri3d
 
 
 def test_regions_and_rings_on_the_phantom(la):

@@ -110,8 +110,10 @@ def test_tutte_has_no_linear_precision_but_does_not_fold():
 
 # ---------------------------------------------------------------------------------------------
 # convergent: hemisphere → stereographic projection
-def _stereo_error(n_vertices):
-    m = phantoms.hemisphere(radius_mm=20.0, n_vertices=n_vertices, seed=0)
+def _stereo_error(n_vertices, seed=0):
+    """Mean spacing h (mm) and the RMS and max distance of the disc map to the exact one (unit
+    disc units) on the hemisphere of radius 20 mm with about ``n_vertices`` vertices."""
+    m = phantoms.hemisphere(radius_mm=20.0, n_vertices=n_vertices, seed=seed)
     res = unfold_la(m, boundary="disc", start_xyz=(20.0, 0.0, 0.0))
     V = m.V
     # Stereographic projection from the south pole (0, 0, −R) onto z = 0, scaled so the equator
@@ -121,15 +123,26 @@ def _stereo_error(n_vertices):
     ref = V[:, :2] / (20.0 + V[:, 2:3])
     a = np.arctan2(V[res.start_vertex, 1], V[res.start_vertex, 0])
     rot = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
-    return np.abs(res.uv / res.scale - ref @ rot.T).max()
+    d = np.linalg.norm(res.uv / res.scale - ref @ rot.T, axis=1)
+    h = np.sqrt(2 * np.pi * 20.0**2 / len(V))  # spacing of n points spread over the area 2πR²
+    return h, float(np.sqrt(np.mean(d**2))), float(d.max())
 
 
 def test_hemisphere_converges_to_stereographic_projection():
-    # Cotangent weights converge as O(h²): 4× the vertices should divide the error by ~4 (measured
-    # 5.2e-4 → 1.2e-4); require at least halving, as the issue states.
-    e2, e8 = _stereo_error(2000), _stereo_error(8000)
-    assert e2 < 2e-3
-    assert e8 <= 0.5 * e2
+    # The order of convergence is the slope of log(error) against log(h) over four halvings of
+    # the area per vertex (1k → 16k vertices, seed 0). Cotangent weights on a Delaunay mesh of a
+    # smooth surface converge as O(h²) at the vertices; an O(h) error would give slopes near 1.
+    # Measured on seeds 0–4: RMS slope 1.96–2.00 (seed 0: 1.96; RMS 2.5e-4 → 1.6e-5), max slope
+    # 1.60–1.92 (seed 0: 1.92; 1.05e-3 → 7.8e-5; the worst vertex depends on the sampler's local
+    # irregularity, hence the spread). Asserted: RMS slope within 0.2 of 2, max slope ≥ 1.5 —
+    # both exclude O(h) by a wide margin — and the absolute error at 16k below 2e-5 / 1.5e-4.
+    r = np.array([_stereo_error(n) for n in (1000, 2000, 4000, 8000, 16000)])
+    log_h = np.log(r[:, 0])
+    rms_order = np.polyfit(log_h, np.log(r[:, 1]), 1)[0]
+    max_order = np.polyfit(log_h, np.log(r[:, 2]), 1)[0]
+    assert abs(rms_order - 2.0) < 0.2, rms_order
+    assert max_order >= 1.5, max_order
+    assert r[-1, 1] < 2e-5 and r[-1, 2] < 1.5e-4
 
 
 def test_hemisphere_scale_and_orientation():

@@ -107,6 +107,13 @@ def test_warp_angle_maps_insertions_and_is_monotone():
 
 # ---------------------------------------------------------------------------------------------
 # acceptance on the phantom
+# Share of the vertices away from segment borders (``near_border``: 3° / 0.02 of the height)
+# that get their true segment. Measured (seeded, both rigid motions alike): 1.5k vertices 99.75 %
+# (16 segments, 3 of 1 180 wrong) and 99.83 % (17, 2 wrong); 4k and 12k 100 %. The coarse mesh's
+# misses sit where its ~4 mm edges straddle the 3° border margin; finer meshes have none.
+AGREEMENT = {1500: 0.997, 4000: 1.0, 12000: 1.0}
+
+
 @pytest.mark.parametrize("n_vertices", [1500, 4000, 12000])
 def test_phantom_segments_under_rigid_motions(n_vertices):
     ph = phantoms.lv_rv(n_vertices=n_vertices, seed=n_vertices)
@@ -117,9 +124,9 @@ def test_phantom_segments_under_rigid_motions(n_vertices):
         lv, rv = _moved(ph.lv, R, T), _moved(ph.rv, R, T)
         r16 = bullseye(lv, rv)
         r17 = bullseye(lv, rv, segments=17, apex_cap=ph.apex_cap_fraction)
-        # acceptance: ≥ 99 % of the vertices away from borders (measured: 100 %)
-        assert _agreement(r16.aha_segment, ph.true_segments_16, ph.near_border) >= 0.99
-        assert _agreement(r17.aha_segment, ph.true_segments_17, ph.near_border) >= 0.99
+        floor = AGREEMENT[n_vertices]
+        assert _agreement(r16.aha_segment, ph.true_segments_16, ph.near_border) >= floor
+        assert _agreement(r17.aha_segment, ph.true_segments_17, ph.near_border) >= floor
         # landmarks follow the motion; the sampled surface is only rotationally symmetric on
         # average, so the PCA axis tilts by < 2.5° and the lowest vertex along it lies within
         # one edge of the true apex
@@ -149,7 +156,8 @@ def test_phantom_other_insertions(half, offset):
         n_vertices=4000, seed=3, insertion_half_angle_deg=half, insertion_offset_deg=offset
     )
     res = bullseye(ph.lv, ph.rv, segments=17, apex_cap=ph.apex_cap_fraction)
-    assert _agreement(res.aha_segment, ph.true_segments_17, ph.near_border) >= 0.99
+    # measured 100 % for all three insertions at 4k vertices, as for the default ones
+    assert _agreement(res.aha_segment, ph.true_segments_17, ph.near_border) == AGREEMENT[4000]
     _check_insertions(res, ph, np.eye(3))
 
 

@@ -336,8 +336,57 @@ def prune_cut(F: np.ndarray, keep, n_vertices: int, *, max_iter: int = 500,
     )
 
 
+def _orient2d(p, q, r):
+    """Twice the signed area of the 2D triangles (p, q, r), broadcast over leading axes."""
+    return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+        r[..., 0] - p[..., 0]
+    )
+
+
+def _crossing_edges(Q: np.ndarray, tol: float) -> tuple[int, int] | None:
+    """First pair (i, j) of non-adjacent edges of the closed polygon ``Q`` that cross or touch.
+
+    Edge i runs from ``Q[i]`` to ``Q[i + 1]``; ``tol`` is the orientation (twice an area) below
+    which three points count as collinear. All k(k − 3)/2 pairs at once: for holes only."""
+    k = Q.shape[0]
+    A, B = Q, np.roll(Q, -1, axis=0)
+    i, j = np.triu_indices(k, 2)
+    keep = ~((i == 0) & (j == k - 1))  # the closing edge is adjacent to edge 0
+    i, j = i[keep], j[keep]
+
+    def side(p, q, r):
+        o = _orient2d(p, q, r)
+        return np.where(np.abs(o) <= tol, 0, np.sign(o))
+
+    def on(p, q, r):  # r, collinear with p and q, lies on the segment pq
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        return ((r >= lo) & (r <= hi)).all(axis=-1)
+
+    s1, s2 = side(A[i], B[i], A[j]), side(A[i], B[i], B[j])
+    s3, s4 = side(A[j], B[j], A[i]), side(A[j], B[j], B[i])
+    hit = (s1 * s2 < 0) & (s3 * s4 < 0)
+    hit |= (s1 == 0) & on(A[i], B[i], A[j])
+    hit |= (s2 == 0) & on(A[i], B[i], B[j])
+    hit |= (s3 == 0) & on(A[j], B[j], A[i])
+    hit |= (s4 == 0) & on(A[j], B[j], B[i])
+    if not hit.any():
+        return None
+    c = int(np.argmax(hit))
+    return int(i[c]), int(j[c])
+
+
 def fill_hole(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     """Triangulate a boundary loop with its own vertices (ear clipping in its best-fit plane).
+
+    The loop is projected onto its best-fit plane (least squares through its vertices). When that
+    projection is a simple polygon, ear clipping triangulates it exactly: a simple polygon always
+    has an ear (Meisters' two-ears theorem), a corner is an ear when it is convex and no other
+    loop vertex lies in or on its triangle, and clipping an ear leaves a simple polygon. The
+    triangles then cover the projected polygon once, so the fill never overlaps itself or folds.
+    When the projection is not simple (the loop folds over itself seen along the plane's normal,
+    e.g. a slit curled around a ridge) no flat fill without overlaps exists and the hole is
+    refused rather than filled with overlapping triangles. A 3-vertex loop is returned as its
+    own triangle.
 
     Parameters
     ----------
@@ -350,49 +399,72 @@ def fill_hole(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     -------
     (k − 2, 3) int64
         New triangles, oriented consistently with the surrounding surface.
+
+    Raises
+    ------
+    MeshError
+        The loop's projection onto its best-fit plane is not a simple polygon (or has no area),
+        so it cannot be filled flat without overlapping triangles.
+
+    References
+    ----------
+    G. H. Meisters, "Polygons have ears", Amer. Math. Monthly 82 (1975) 648–651.
     """
     loop = np.asarray(loop, dtype=np.int64)[::-1]  # fill on the other side of the boundary
     k = loop.size
     if k < 3:
         return np.empty((0, 3), dtype=np.int64)
+    if k == 3:  # the only closing with its own vertices, even when it is a sliver (a repaired
+        return loop[None, :]  # zero-area triangle leaves such a hole)
     P = V[loop]
     c = P.mean(axis=0)
     _, U = np.linalg.eigh((P - c).T @ (P - c))
     Q = np.stack([(P - c) @ U[:, 2], (P - c) @ U[:, 1]], axis=1)  # the loop's best-fit plane
-    area2 = np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])
+    # round-off of a 2D cross product of coordinates of size s is ~1e-16·s²: 1e-12·s² is far
+    # above it and far below any corner a mesh would have (an angle of 1e-12 rad at s)
+    s = float(np.ptp(Q, axis=0).max())
+    tol = 1e-12 * s * s
+    area2 = float(np.sum(_orient2d(np.zeros(2), Q, np.roll(Q, -1, axis=0))))
+
+    def refuse(why: str):
+        per = float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).sum())
+        x, y, z = c
+        return MeshError(
+            f"cannot fill the {k}-vertex hole ({per:.1f} mm around, centred at ({x:.1f}, {y:.1f},"
+            f" {z:.1f}) mm): {why}, so a flat fill would overlap itself; lower"
+            f" --fill-holes-below under {per:.1f} mm to keep it as a defect, or repair the"
+            " surface around it"
+        )
+
+    if abs(area2) <= tol:
+        raise refuse("its loop encloses no area seen along its best-fit plane's normal")
     if area2 < 0:
         Q[:, 1] = -Q[:, 1]
-    idx = list(range(k))
+    if _crossing_edges(Q, tol) is not None:
+        raise refuse("its loop crosses itself seen along its best-fit plane's normal")
+    idx = np.arange(k)
     tris = []
-    guard = 0
-    while len(idx) > 3 and guard < 10 * k:  # small holes only: a Python loop is fine here
-        guard += 1
-        m = len(idx)
-        best = None
-        for a in range(m):
-            i0, i1, i2 = idx[a - 1], idx[a], idx[(a + 1) % m]
-            p0, p1, p2 = Q[i0], Q[i1], Q[i2]
-            cross = (p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0])
-            if cross <= 1e-12:
-                continue
-            inside = False
-            for j in idx:
-                if j in (i0, i1, i2):
-                    continue
-                d0 = (p1[0] - p0[0]) * (Q[j, 1] - p0[1]) - (p1[1] - p0[1]) * (Q[j, 0] - p0[0])
-                d1 = (p2[0] - p1[0]) * (Q[j, 1] - p1[1]) - (p2[1] - p1[1]) * (Q[j, 0] - p1[0])
-                d2 = (p0[0] - p2[0]) * (Q[j, 1] - p2[1]) - (p0[1] - p2[1]) * (Q[j, 0] - p2[0])
-                if d0 > 0 and d1 > 0 and d2 > 0:
-                    inside = True
-                    break
-            if not inside:
-                best = a
+    while idx.size > 3:  # small holes only: a loop over the clipped corners is fine here
+        p0, p1, p2 = Q[np.roll(idx, 1)], Q[idx], Q[np.roll(idx, -1)]
+        convex = _orient2d(p0, p1, p2) > tol
+        ear = -1
+        for a in np.flatnonzero(convex):
+            others = np.delete(idx, [(a - 1) % idx.size, a, (a + 1) % idx.size])
+            X = Q[others]
+            # closed test: a vertex on the triangle's boundary blocks the ear too
+            inside = (
+                (_orient2d(p0[a], p1[a], X) >= -tol)
+                & (_orient2d(p1[a], p2[a], X) >= -tol)
+                & (_orient2d(p2[a], p0[a], X) >= -tol)
+            )
+            if not inside.any():
+                ear = int(a)
                 break
-        if best is None:  # degenerate projection (no strict ear): clip the first corner
-            best = 0
-        m = len(idx)
-        tris.append((idx[best - 1], idx[best], idx[(best + 1) % m]))
-        idx.pop(best)
+        if ear < 0:  # only round-off on a near-degenerate simple polygon gets here
+            raise refuse("no corner of its loop is a clean ear (near-degenerate outline)")
+        m = idx.size
+        tris.append((idx[ear - 1], idx[ear], idx[(ear + 1) % m]))
+        idx = np.delete(idx, ear)
     tris.append(tuple(idx))
     return loop[np.asarray(tris, dtype=np.int64)]
 
