@@ -78,3 +78,44 @@ def test_compare_maps_writes_one_png_with_a_panel_per_map(unfold, tmp_path):
     with Image.open(p) as im:
         w, h = im.size
     assert w > 2 * h  # two square panels side by side and a colour bar
+
+
+def test_plot_map_shows_each_value_in_its_colour_where_the_map_puts_it(unfold, tmp_path,
+                                                                       monkeypatch):
+    # The written PNG (not tight: the 7.2 × 6.4 in figure at 150 dpi, 1080 × 960 pixels) shows
+    # viridis of u (mm, per vertex, Gouraud: exact at a vertex) at each vertex's map position,
+    # and a colour bar from viridis(0) at the bottom to viridis(1) at the top.
+    from matplotlib import colormaps
+
+    from helpers import capture_figures, close_to, pixels_at, png_rgb
+
+    seen = capture_figures(monkeypatch)
+    res = unfold
+    u = res.uv[:, 0]
+    p = plot_map(res.uv, res.F, tmp_path / "m.png", values=u, loops=[res.rim],
+                 colorbar_label="u (mm)")
+    (fig, dpi, tight), = seen
+    img = png_rgb(p)
+    assert img.shape[:2] == (960, 1080) and not tight
+    ax, cax = fig.axes
+    scale = dpi / fig.dpi
+    # vertices off the loops (the rim's black outline covers its vertices, a hole's vertex pixel
+    # may fall into the white hole); a pixel is up to one pixel off its vertex on the gradient:
+    # measured 100 % within 8 of the exact colour (with the loop vertices: 94 %)
+    on_loop = np.zeros(len(u), bool)
+    on_loop[np.concatenate([res.rim, *[h.vertices for h in res.holes]])] = True
+    pick = np.flatnonzero(~on_loop)[::5]
+    t = (u[pick] - u.min()) / np.ptp(u)
+    expect = np.round(255 * colormaps["viridis"](t)[:, :3]).astype(int)
+    ok = close_to(pixels_at(img, ax, res.uv[pick], scale=scale), expect, tol=8)
+    assert ok.mean() > 0.95, ok.mean()
+    # the holes stay empty (white): the centroid of each hole's 2D outline (inside the hole
+    # for these round ostia)
+    for h in res.holes:
+        c = res.uv[h.vertices].mean(axis=0)
+        assert close_to(pixels_at(img, ax, c[None], scale=scale), [255, 255, 255], tol=2).all()
+    x0, y0, x1, y1 = cax.get_window_extent().extents * scale
+    ts = np.linspace(0.05, 0.95, 10)
+    bar = img[np.floor(img.shape[0] - (y0 + ts * (y1 - y0))).astype(int), int(0.5 * (x0 + x1))]
+    np.testing.assert_allclose(bar, 255 * colormaps["viridis"](ts)[:, :3], atol=8)
+    assert cax.get_ylabel() == "u (mm)"

@@ -70,3 +70,37 @@ def test_render_scar_views_writes_png(rings_case, tmp_path, mirror):
     nonwhite = (im < 240).any(axis=2)
     for k in range(3):
         assert nonwhite[:, k * 500 : (k + 1) * 500].mean() > 0.05
+
+
+def test_scar_map_shows_scar_in_the_scar_colour_where_it_is(rings_case, tmp_path, monkeypatch):
+    # Truth: the phantom's enhanced wall (de.enhanced_at, binary). On the written PNG (the
+    # 8.6 × 7.0 in single panel at 150 dpi) a vertex whose whole one-ring is scar shows the top
+    # of the scar scale (dark red), one whose one-ring has no scar the bottom (grey).
+    from helpers import capture_figures, close_to, pixels_at, png_rgb
+
+    m, uv, scar, op, _ = rings_case
+    seen = capture_figures(monkeypatch)
+    st = array_style("scar")
+    p = plot_scar_map(uv, m.F, tmp_path / "s.png", values=scar, style=st,
+                      loops=[op.rim, *[h.vertices for h in op.holes]])
+    (fig, dpi, _), = seen
+    img = png_rgb(p)
+    assert img.shape[:2] == (round(7.0 * dpi), round(8.6 * dpi))
+    ax = fig.axes[0]
+    ring_min = np.full(m.n_vertices, np.inf)
+    ring_max = np.full(m.n_vertices, -np.inf)
+    for k in range(3):
+        np.minimum.at(ring_min, m.F[:, k], scar[m.F].min(axis=1))
+        np.maximum.at(ring_max, m.F[:, k], scar[m.F].max(axis=1))
+    on_loop = np.zeros(m.n_vertices, bool)
+    on_loop[np.concatenate([op.rim, *[h.vertices for h in op.holes]])] = True
+    inside, outside = (ring_min == 1) & ~on_loop, (ring_max == 0) & ~on_loop
+    assert inside.sum() > 20 and outside.sum() > 200
+    top = np.round(255 * np.asarray(st.cmap(1.0)[:3])).astype(int)
+    bottom = np.round(255 * np.asarray(st.cmap(0.0)[:3])).astype(int)
+    px_in = pixels_at(img, ax, uv[inside], scale=dpi / fig.dpi)
+    px_out = pixels_at(img, ax, uv[outside], scale=dpi / fig.dpi)
+    # measured: 100 % / 100 % (the hole names can cover a few vertices: asserted 90 %)
+    assert close_to(px_in, top, tol=3).mean() > 0.9
+    assert close_to(px_out, bottom, tol=3).mean() > 0.9
+    assert not close_to(px_out, top, tol=20).any()  # no scar colour where there is no scar
