@@ -71,3 +71,36 @@ def test_no_data_is_grey_and_isochrones_drawn(res, tmp_path):
     assert p.stat().st_size > 10_000
     p = plot_clinical_map(res.uv, res.F, tmp_path / "grey.png", values=None, name=None)
     assert p.exists() and NO_DATA_GREY == "0.62"
+
+
+def test_bipolar_map_shows_scar_healthy_and_no_data_where_they_are(res, tmp_path, monkeypatch):
+    # Truth by construction: 0.2 mV (dense scar, below the 0.5 mV threshold: red) on u < 20 mm,
+    # no data (NaN: grey 0.62) on 20 ≤ u < 40, 3 mV (healthy, above 1.5 mV: purple) beyond.
+    # In the written PNG (7.6 × 6.4 in at 150 dpi), vertices whose whole one-ring has one of
+    # these show its colour: measured 100 % for each (61, 204 and 55 vertices); asserted 90 %
+    # (the legend box in the upper right may cover a few), and never red on the healthy side.
+    from helpers import capture_figures, close_to, pixels_at, png_rgb, rgb255
+
+    u = res.uv[:, 0]
+    v = np.where(u < 20.0, 0.2, np.where(u < 40.0, np.nan, 3.0))
+    seen = capture_figures(monkeypatch)
+    p = plot_clinical_map(res.uv, res.F, tmp_path / "bip.png", values=v, name="bipolar_mV",
+                          loops=[res.rim, *[h.vertices for h in res.holes]])
+    ((fig, dpi, _),) = seen
+    img = png_rgb(p)
+    assert img.shape[:2] == (round(6.4 * dpi), round(7.6 * dpi))
+    ax = fig.axes[0]
+    on_loop = np.zeros(len(u), bool)
+    on_loop[np.concatenate([res.rim, *[h.vertices for h in res.holes]])] = True
+    cm = _rainbow()
+    red = np.round(255 * np.asarray(cm(0.0)[:3])).astype(int)
+    purple = np.round(255 * np.asarray(cm(1.0)[:3])).astype(int)
+    for want, colour in ((0.2, red), (np.nan, rgb255(NO_DATA_GREY)), (3.0, purple)):
+        same = np.isnan(v) if np.isnan(want) else (v == want)
+        whole = same & ~on_loop
+        whole[res.F[~same[res.F].all(axis=1)]] = False  # a one-ring triangle of another kind
+        assert whole.sum() > 20
+        px = pixels_at(img, ax, res.uv[whole], scale=dpi / fig.dpi)
+        assert close_to(px, colour, tol=3).mean() > 0.9, (want, close_to(px, colour, 3).mean())
+        if want == 3.0:
+            assert not close_to(px, red, tol=30).any()
