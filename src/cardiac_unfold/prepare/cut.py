@@ -337,10 +337,13 @@ def prune_cut(F: np.ndarray, keep, n_vertices: int, *, max_iter: int = 500,
 
 
 def _orient2d(p, q, r):
-    """Twice the signed area of the 2D triangles (p, q, r), broadcast over leading axes."""
-    return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
-        r[..., 0] - p[..., 0]
-    )
+    """Twice the signed area of the 2D triangles (p, q, r), broadcast over leading axes
+    (positive = counter-clockwise): :func:`~cardiac_unfold.mesh.geometry.face_areas`' kernel."""
+    p, q, r = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (p, q, r)))
+    shape = p.shape[:-1]
+    n = int(np.prod(shape, dtype=np.int64))
+    P = np.concatenate([p.reshape(n, 2), q.reshape(n, 2), r.reshape(n, 2)])
+    return 2.0 * face_areas(P, np.arange(3 * n).reshape(3, n).T).reshape(shape)
 
 
 def _crossing_edges(Q: np.ndarray, tol: float) -> tuple[int, int] | None:
