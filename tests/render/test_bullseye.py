@@ -236,4 +236,9 @@ def test_plot_with_overlays_legend_and_colour_bar(res17, tmp_path):
     assert "scar: none" in [t.get_text() for t in empty.axes[0].get_legend().get_texts()]
     out = tmp_path / "overlays.png"
     rb.plot_bullseye(res, out, veins=vm, scar=sc, leads=leads)
-    assert out.read_bytes()[:8] == PNG
+    img = png_rgb(out)
+    # the veins in their blue (#1f4fd8 centrelines, or the 0.8-opaque fill over the pale map)
+    assert close_to(img, rgb255("#1f4fd8"), tol=30).sum() > 200
+    # segment 11 under the translucent white scar: lighter than its bare pale colour
+    pale11 = 255 * (0.55 + 0.45 * np.asarray(rb.SEGMENT_COLORS[11]))
+    assert close_to(img, np.round(255 * 0.62 + 0.38 * pale11), tol=3).sum() > 500

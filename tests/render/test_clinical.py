@@ -15,6 +15,7 @@ from cardiac_unfold.render.clinical import (
     plot_clinical_map,
 )
 from cardiac_unfold.unfold.la import unfold_la
+from helpers import capture_figures, close_to, pixels_at, png_rgb, rgb255
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +69,14 @@ def test_no_data_is_grey_and_isochrones_drawn(res, tmp_path):
         name="lat_ms",
         traces=[(res.uv[:5], np.array([1, 0, 1, 0, 1], bool))],
     )
-    assert p.stat().st_size > 10_000
+    img = png_rgb(p)
+    assert img.shape[:2] == (960, 1140)  # 7.6 × 6.4 in at 150 dpi
+    assert close_to(img, rgb255(NO_DATA_GREY), tol=2).sum() > 1000  # the no-data triangles
     p = plot_clinical_map(res.uv, res.F, tmp_path / "grey.png", values=None, name=None)
-    assert p.exists() and NO_DATA_GREY == "0.62"
+    # no scale: the whole map light grey 0.88 (224), no colour
+    g = png_rgb(p)
+    assert close_to(g, (224, 224, 224), tol=2).mean() > 0.3
+    assert NO_DATA_GREY == "0.62"
 
 
 def test_bipolar_map_shows_scar_healthy_and_no_data_where_they_are(res, tmp_path, monkeypatch):
@@ -79,8 +85,6 @@ def test_bipolar_map_shows_scar_healthy_and_no_data_where_they_are(res, tmp_path
     # In the written PNG (7.6 × 6.4 in at 150 dpi), vertices whose whole one-ring has one of
     # these show its colour: measured 100 % for each (61, 204 and 55 vertices); asserted 90 %
     # (the legend box in the upper right may cover a few), and never red on the healthy side.
-    from helpers import capture_figures, close_to, pixels_at, png_rgb, rgb255
-
     u = res.uv[:, 0]
     v = np.where(u < 20.0, 0.2, np.where(u < 40.0, np.nan, 3.0))
     seen = capture_figures(monkeypatch)

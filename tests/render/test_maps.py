@@ -8,6 +8,7 @@ import pytest
 from cardiac_unfold import phantoms
 from cardiac_unfold.render.maps import draw_map, label_positions, plot_map
 from cardiac_unfold.unfold.la import unfold_la
+from helpers import capture_figures, close_to, pixels_at, png_rgb
 
 
 @pytest.fixture(scope="module")
@@ -16,8 +17,9 @@ def unfold():
     return unfold_la(m)
 
 
-def test_plot_map_draws_values_labels_and_points(unfold, tmp_path):
+def test_plot_map_draws_values_labels_and_points(unfold, tmp_path, monkeypatch):
     res = unfold
+    seen = capture_figures(monkeypatch)
     lps = [res.rim, *[h.vertices for h in res.holes]]
     names = ["", *[f"H{i}" for i in range(1, len(lps))]]
     rng = np.random.default_rng(0)
@@ -28,7 +30,16 @@ def test_plot_map_draws_values_labels_and_points(unfold, tmp_path):
         {"values": rng.integers(0, 3, res.uv.shape[0]).astype(float), "categorical": True},
     ):
         p = plot_map(res.uv, res.F, tmp_path / "m.png", loops=lps, loop_names=names, **kw)
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        img = png_rgb(p)
+        assert img.shape[:2] == (960, 1080)  # 7.2 × 6.4 in at 150 dpi
+        # the map is drawn, not a blank page: a wireframe of thin grey lines without values
+        # (measured 7 % of the pixels), a filled map with them
+        drawn = (img < 240).any(axis=2).mean()
+        assert drawn > (0.3 if "values" in kw else 0.05), drawn
+        if "points_uv" in kw:  # each tip: a red cross (matplotlib "red", (255, 0, 0)) on it
+            fig, dpi, _ = seen[-1]
+            px = pixels_at(img, fig.axes[0], kw["points_uv"], scale=dpi / fig.dpi)
+            assert close_to(px, (255, 0, 0), tol=10).all(), px
 
 
 def test_draw_map_returns_the_mappable(unfold):
@@ -86,8 +97,6 @@ def test_plot_map_shows_each_value_in_its_colour_where_the_map_puts_it(unfold, t
     # viridis of u (mm, per vertex, Gouraud: exact at a vertex) at each vertex's map position,
     # and a colour bar from viridis(0) at the bottom to viridis(1) at the top.
     from matplotlib import colormaps
-
-    from helpers import capture_figures, close_to, pixels_at, png_rgb
 
     seen = capture_figures(monkeypatch)
     res = unfold

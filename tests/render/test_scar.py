@@ -10,6 +10,7 @@ from cardiac_unfold.metrics.gaps import ring_gaps
 from cardiac_unfold.metrics.regions import atrial_frame, find_openings
 from cardiac_unfold.render.scar import array_style, gap_table, plot_scar_map, render_scar_views
 from cardiac_unfold.unfold.la import unfold_la
+from helpers import capture_figures, close_to, pixels_at, png_rgb
 
 
 def test_array_style_scale():
@@ -47,7 +48,11 @@ def test_plot_scar_map_writes_png(rings_case, tmp_path, zoom):
     p = plot_scar_map(uv, m.F, tmp_path / "g.png", values=scar, style=array_style("scar"),
                       loops=[op.rim, *[h.vertices for h in op.holes]],
                       loop_names=["", *[h.name or "" for h in op.holes]], rings=rings, zoom=zoom)
-    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    img = png_rgb(p)
+    # one panel 8.6 × 7.0 in, or with the enlarged rings 15.5 × 7.2 in, at 150 dpi
+    assert img.shape[:2] == ((1080, 2325) if zoom else (1050, 1290))
+    top = np.round(255 * np.asarray(array_style("scar").cmap(1.0)[:3])).astype(int)
+    assert close_to(img, top, tol=3).mean() > 0.02  # the scar is drawn in the scar colour
     assert [q.name for q in tmp_path.iterdir()] == ["g.png"]
     lines = gap_table(rings)
     assert len(lines) == sum(len(r.gaps) for r in rings) and lines[0].startswith("G1")
@@ -76,8 +81,6 @@ def test_scar_map_shows_scar_in_the_scar_colour_where_it_is(rings_case, tmp_path
     # Truth: the phantom's enhanced wall (de.enhanced_at, binary). On the written PNG (the
     # 8.6 × 7.0 in single panel at 150 dpi) a vertex whose whole one-ring is scar shows the top
     # of the scar scale (dark red), one whose one-ring has no scar the bottom (grey).
-    from helpers import capture_figures, close_to, pixels_at, png_rgb
-
     m, uv, scar, op, _ = rings_case
     seen = capture_figures(monkeypatch)
     st = array_style("scar")
