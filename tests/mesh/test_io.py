@@ -188,18 +188,28 @@ def test_upper_case_suffixes_write_the_right_format(tmp_path, suffix):
     np.testing.assert_array_equal(back.point_data["uv"], m.point_data["uv"])
 
 
-def test_vtk_write_failure_is_one_clear_error_and_no_file(tmp_path, monkeypatch, capfd):
-    import vtk
+def test_vtp_write_failure_is_one_clear_error_and_no_file(tmp_path, monkeypatch, capfd):
+    import errno
 
-    class FullDisk(vtk.vtkXMLPolyDataWriter):  # Write fails as on a full disk (errno 28)
-        def Write(self):
-            return 0
+    from cardiac_unfold.mesh import vtkxml
 
-        def GetErrorCode(self):
-            return 28
+    class FullDisk:  # every write fails as on a full disk (errno 28)
+        def __init__(self, *a, **k):
+            pass
 
-    monkeypatch.setattr(vtk, "vtkXMLPolyDataWriter", FullDisk)
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        writelines = write
+
+    monkeypatch.setattr(vtkxml, "open", FullDisk, raising=False)
     with pytest.raises(InputFileError, match=r"cannot write .*out\.vtp: No space left on device"):
         write_mesh(_mesh(), tmp_path / "out.vtp")
     assert list(tmp_path.iterdir()) == []  # no output, no temporary left behind
-    assert capfd.readouterr().err == ""  # VTK's own messages are not printed
+    assert capfd.readouterr().err == ""

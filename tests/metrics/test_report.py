@@ -14,7 +14,8 @@ from cardiac_unfold.errors import MeshError
 from cardiac_unfold.mesh import Mesh, read_mesh
 from cardiac_unfold.metrics import regions as reg
 from cardiac_unfold.metrics.geodesic import Landmarks
-from cardiac_unfold.metrics.report import metrics_report, write_report
+from cardiac_unfold.metrics.report import metrics_report
+from cardiac_unfold.render.report import write_report
 from cardiac_unfold.unfold.la import unfold_la
 
 

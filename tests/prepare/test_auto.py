@@ -132,3 +132,27 @@ def test_real_points_anywhere_along_a_vein_give_one_loop(case):
         assert max(np.linalg.norm(a - b) for a in cents for b in cents) < 3.0, nm
         # and that loop lies at the vein's label border (its centre within 5 mm of the border's)
         assert np.linalg.norm(cents[0] - mesh.V[border].mean(axis=0)) < 5.0, nm
+
+
+@pytest.mark.parametrize("radius_mm", [3.0, 10.0, 40.0])
+def test_protrusion_tips_equal_the_all_pairs_definition(radius_mm):
+    """The edge pre-filter + chunked ball test must give exactly the definition's answer: the
+    vertices with no vertex within the radius farther from the area centroid (all pairs, brute
+    force). A noisy sphere has many local maxima, so the ball test has real work to do."""
+    from scipy.spatial import cKDTree
+
+    from cardiac_unfold.prepare.auto import area_centroid
+
+    rng = np.random.default_rng(11)  # seed 11: the noise is fixed
+    sph = phantoms.la(closed=True, edge_mm=3.0).mesh
+    V = np.asarray(sph.V) + rng.normal(0, 0.8, sph.V.shape)
+    mesh = sph.replace(V=V)
+    r = np.linalg.norm(V - area_centroid(V, mesh.F), axis=1)
+    P = cKDTree(V).sparse_distance_matrix(cKDTree(V), radius_mm, output_type="coo_matrix")
+    beaten = np.zeros(len(V), dtype=bool)
+    beaten[P.row[r[P.col] > r[P.row]]] = True
+    want = np.flatnonzero(~beaten)
+    want = want[np.argsort(-r[want])]
+    got = protrusion_tips(mesh, tip_radius_mm=radius_mm)
+    np.testing.assert_array_equal(got, want)
+    assert radius_mm > 5 or len(got) > 5  # small radius on a noisy surface: many tips

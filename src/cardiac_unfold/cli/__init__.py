@@ -43,7 +43,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: tuple[str, ...] | None = None) -> argparse.ArgumentParser:
+    """The full parser, or with ``only`` the parser of just those command modules.
+
+    Each command module imports the library it drives, so building every subparser costs the
+    imports of every command (phantoms, figures, the live server...). ``main`` builds only the
+    command that was asked for; ``--help`` without a command builds them all."""
     p = _Parser(
         prog="cardiac-unfold",
         description="Flatten cardiac chambers into 2D maps: LA unfold onto a square or disc "
@@ -53,15 +58,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"cardiac-unfold {__version__}")
     sub = p.add_subparsers(dest="command", metavar="CMD", parser_class=_Parser)
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else [c for c in COMMANDS if c in only]:
         mod = importlib.import_module(f"cardiac_unfold.cli.{name}")
         sp = mod.add_parser(sub)
         sp.set_defaults(_run=mod.run)
     return p
 
 
+def _requested_command(argv: list[str]) -> str | None:
+    """The command module named by the first word of ``argv`` that is not an option, if any."""
+    for word in argv:
+        if word.startswith("-"):
+            if word in ("-h", "--help", "--version"):
+                return None
+            continue
+        name = word.replace("-", "_")
+        return name if name in COMMANDS else None
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = _requested_command(argv)
+    parser = build_parser(only=(command,) if command else None)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()

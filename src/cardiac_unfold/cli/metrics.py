@@ -139,7 +139,8 @@ def _positive_int(value: int, what: str, lo: int) -> int:
 def run(args) -> int:
     from cardiac_unfold.metrics import regions as reg
     from cardiac_unfold.metrics.geodesic import read_landmarks_csv
-    from cardiac_unfold.metrics.report import metrics_report, write_report
+    from cardiac_unfold.metrics.report import metrics_report
+    from cardiac_unfold.render.report import write_report
 
     src = Path(args.unfold)
     out = Path(args.output_dir) if args.output_dir else src.with_name(src.stem + "_metrics")

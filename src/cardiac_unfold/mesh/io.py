@@ -1,10 +1,15 @@
 """Reading and writing surface meshes without merging or reordering vertices.
 
-VTK formats (``.vtk`` legacy, ``.vtp``, ``.vtu``) and ``.stl`` go through VTK (via pyvista), the
-field's reference implementation. ``.ply`` and ``.obj`` are read and written by hand because VTK's
-readers drop custom per-vertex properties (PLY) or may split vertices at texture seams (OBJ).
-Every point and cell array is kept; multi-component arrays are written to PLY as
-``name_0, name_1, ...`` and regrouped on reading.
+``.vtp`` and ``.vtu`` (VTK XML) are read and written with NumPy (:mod:`cardiac_unfold.mesh.vtkxml`:
+no VTK import, the fastest measured, see ``benchmarks/README.md``); a VTK XML layout that module
+does not decode (LZ4, polygons, strips, mixed cells) is read by VTK. ``.vtk`` (legacy) and ``.stl``
+go through VTK (via pyvista), the field's reference implementation. ``.ply`` and ``.obj`` are read
+and written by hand because VTK's readers drop custom per-vertex properties (PLY) or may split
+vertices at texture seams (OBJ). Every numeric point and cell array is kept; multi-component
+arrays are written to PLY as ``name_0, name_1, ...`` and regrouped on reading. What a Mesh cannot
+hold (string arrays, field data, arrays whose length is neither the vertex nor the triangle count)
+and what a format cannot hold (arrays in ``.stl``/``.obj``, strings anywhere) is left out with a
+:class:`CardiacUnfoldWarning` naming each array.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import os
 import re
 import tempfile
 import warnings
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +82,8 @@ def read_mesh(path, *, units: str = "mm") -> Mesh:
             mesh = _read_ply(path)
         elif suffix == ".obj":
             mesh = _read_obj(path)
+        elif suffix in (".vtp", ".vtu"):
+            mesh = _read_vtk_xml(path)
         else:
             mesh = _read_vtk(path)
     except CardiacUnfoldError as exc:
@@ -101,16 +109,44 @@ def read_mesh(path, *, units: str = "mm") -> Mesh:
     return mesh
 
 
-def _vtk_arrays(data, count: int) -> dict:
+def _warn_skipped(path: Path, skipped: list[str]) -> None:
+    if skipped:
+        warnings.warn(
+            f"{path}: not kept (a mesh holds numeric per-vertex and per-triangle arrays only):"
+            f" {', '.join(skipped)}",
+            CardiacUnfoldWarning,
+            stacklevel=4,
+        )
+
+
+def _read_vtk_xml(path: Path) -> Mesh:
+    """VTK XML through :mod:`~cardiac_unfold.mesh.vtkxml`; VTK reads what that module does not."""
+    from cardiac_unfold.mesh import vtkxml
+
+    try:
+        V, F, pdata, cdata, skipped = vtkxml.read_vtk_xml(path)
+    except (vtkxml.Unsupported, ValueError, IndexError, KeyError, zlib.error, EOFError):
+        # a layout left to VTK, or a broken file: VTK's reader then says what is wrong
+        return _read_vtk(path)
+    _warn_skipped(path, skipped)
+    return Mesh(V, F, point_data=pdata, cell_data=cdata)
+
+
+def _vtk_arrays(data, count: int, kind: str, skipped: list[str]) -> dict:
+    """Numeric arrays of a pyvista attribute set; the others are named in ``skipped``."""
     out = {}
     for name in data.keys():
         try:
             a = np.asarray(data[name])
-        except Exception:  # noqa: BLE001 - a string/unsupported VTK array is skipped
+        except Exception:  # noqa: BLE001 - a VTK array NumPy cannot view (e.g. strings)
+            skipped.append(f"{kind} array '{name}' (not numeric)")
             continue
-        if a.dtype.kind not in "biuf" or a.shape[:1] != (count,):
-            continue
-        out[str(name)] = a.copy()
+        if a.dtype.kind not in "biuf":
+            skipped.append(f"{kind} array '{name}' ({a.dtype.kind} dtype, not numeric)")
+        elif a.shape[:1] != (count,):
+            skipped.append(f"{kind} array '{name}' ({a.shape[0] if a.ndim else 0} values for {count} {kind}s)")
+        else:
+            out[str(name)] = a.copy()
     return out
 
 
@@ -175,7 +211,8 @@ def _read_vtk(path: Path) -> Mesh:
     if n == 0:
         raise InputFileError(f"{path} has no points: not a mesh, or the file is truncated")
     V = np.asarray(data.points, dtype=np.float64)
-    pdata = _vtk_arrays(data.point_data, n)
+    skipped: list[str] = [f"field array '{k}' (field data)" for k in data.field_data.keys()]
+    pdata = _vtk_arrays(data.point_data, n, "point", skipped)
     if isinstance(data, pv.UnstructuredGrid):
         ctypes = np.asarray(data.celltypes)
         surface = np.isin(ctypes, [pv.CellType.TRIANGLE, pv.CellType.QUAD, pv.CellType.POLYGON])
@@ -192,20 +229,22 @@ def _read_vtk(path: Path) -> Mesh:
         sizes = np.diff(offsets)
         faces = np.insert(conn, offsets[:-1], sizes)  # VTK "padded" polygon layout
         poly = pv.PolyData(V, faces=faces)
-        for k, v in _vtk_arrays(data.cell_data, data.n_cells).items():
+        for k, v in _vtk_arrays(data.cell_data, data.n_cells, "cell", skipped).items():
             poly.cell_data[k] = v
         data = poly
     F = _polydata_triangles(data, path)
-    cdata = {
-        k: v
-        for k, v in _vtk_arrays(data.cell_data, data.n_cells).items()
-        if not k.startswith("vtkOriginal")
-    }
-    return Mesh(V, F, point_data=pdata, cell_data=_match_cells(cdata, F.shape[0]))
-
-
-def _match_cells(cdata: dict, m: int) -> dict:
-    return {k: v for k, v in cdata.items() if v.shape[0] == m}
+    cdata = {}
+    for k, v in _vtk_arrays(data.cell_data, data.n_cells, "cell", skipped).items():
+        if k.startswith("vtkOriginal"):
+            continue  # VTK's own bookkeeping of a filter, not data of the file
+        if v.shape[0] != F.shape[0]:
+            # lines/vertex cells were dropped or polygons triangulated: one value per cell of the
+            # file no longer means one per triangle
+            skipped.append(f"cell array '{k}' ({v.shape[0]} cells in the file, {F.shape[0]} triangles)")
+            continue
+        cdata[k] = v
+    _warn_skipped(path, skipped)
+    return Mesh(V, F, point_data=pdata, cell_data=cdata)
 
 
 def _polydata_triangles(data, path: Path) -> np.ndarray:
@@ -236,11 +275,7 @@ def _polydata_triangles(data, path: Path) -> np.ndarray:
                 f"{path}: triangulation changed the vertex count; cannot keep vertex order"
             )
         surf = tri
-    F = np.asarray(surf.regular_faces, dtype=np.int64)
-    if surf is not data and data.n_cells != F.shape[0]:
-        # cell arrays no longer match one-to-one; the caller drops mismatching ones
-        pass
-    return F
+    return np.asarray(surf.regular_faces, dtype=np.int64)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -595,49 +630,47 @@ def write_mesh(mesh: Mesh, path, *, overwrite: bool = True) -> Path:
             CardiacUnfoldWarning,
             stacklevel=2,
         )
+    else:
+        mesh = _numeric_only(mesh, path)
 
     def writer(tmp: Path) -> None:
         if suffix == ".ply":
             _write_ply(mesh, tmp)
         elif suffix == ".obj":
             _write_obj(mesh, tmp)
+        elif suffix in (".vtp", ".vtu"):
+            from cardiac_unfold.mesh.vtkxml import write_vtk_xml
+
+            kind = "PolyData" if suffix == ".vtp" else "UnstructuredGrid"
+            write_vtk_xml(tmp, mesh.V, mesh.F, mesh.point_data, mesh.cell_data, kind=kind)
         else:
             data = to_pyvista(mesh)
-            if suffix == ".vtu":
-                data = data.cast_to_unstructured_grid()
             if suffix == ".stl":
                 data.clear_data()
-            if suffix in (".vtp", ".vtu"):
-                _write_vtk_xml(data, tmp, suffix)
-            else:
-                with _vtk_quiet():
-                    data.save(str(tmp), binary=True)
+            with _vtk_quiet():
+                data.save(str(tmp), binary=True)
 
     return write_atomic(path, writer)
 
 
-def _write_vtk_xml(data, path: Path, suffix: str) -> None:
-    """VTK XML (``suffix`` ".vtp" or ".vtu") with raw appended data compressed by zlib at level 1:
-    readable by VTK, ParaView and pyvista (and meshio for .vtu), and measured on a 390k-vertex
-    unfold 2.2× faster to write than pyvista's default (base64-encoded) output and 25 % smaller
-    (0.59 s, 16 MB vs 1.32 s, 21 MB). LZ4 would write in 0.08 s but fewer readers know it.
-    A failure (e.g. a full disk) raises ``OSError`` with VTK's reason."""
-    import vtk
-
-    w = vtk.vtkXMLPolyDataWriter() if suffix == ".vtp" else vtk.vtkXMLUnstructuredGridWriter()
-    w.SetFileName(str(path))
-    w.SetInputData(data)
-    w.SetDataModeToAppended()
-    w.EncodeAppendedDataOff()
-    w.SetCompressorTypeToZLib()
-    w.SetCompressionLevel(1)
-    with _vtk_quiet() as sink:
-        ok = w.Write() == 1
-    if not ok or w.GetErrorCode():
-        code = int(w.GetErrorCode())
-        reason = os.strerror(code) if 0 < code < 256 else vtk.vtkErrorCode.GetStringFromErrorCode(code)
-        detail = (sink.GetOutput() or "").strip().splitlines()
-        raise OSError(code or 5, reason or (detail[-1] if detail else "VTK could not write the file"))
+def _numeric_only(mesh: Mesh, path: Path) -> Mesh:
+    """``mesh`` without the arrays no mesh format holds (strings, objects), with a warning."""
+    bad = [
+        f"{kind} array '{k}' ({v.dtype})"
+        for kind, arrays in (("point", mesh.point_data), ("cell", mesh.cell_data))
+        for k, v in arrays.items()
+        if v.dtype.kind not in "biuf"
+    ]
+    if not bad:
+        return mesh
+    warnings.warn(
+        f"{path}: not written (mesh files hold numeric arrays only): {', '.join(bad)}",
+        CardiacUnfoldWarning,
+        stacklevel=3,
+    )
+    keep = {k: v for k, v in mesh.point_data.items() if v.dtype.kind in "biuf"}
+    keepc = {k: v for k, v in mesh.cell_data.items() if v.dtype.kind in "biuf"}
+    return mesh.replace(point_data=keep, cell_data=keepc)
 
 
 def write_atomic(path, writer) -> Path:

@@ -124,11 +124,25 @@ def protrusion_tips(mesh: Mesh, *, tip_radius_mm: float = 10.0) -> np.ndarray:
     V = np.asarray(mesh.V)
     c = area_centroid(V, mesh.F)
     r = np.linalg.norm(V - c, axis=1)
-    tree = cKDTree(V)
-    P = tree.sparse_distance_matrix(tree, tip_radius_mm, output_type="coo_matrix")
-    rows, cols = P.row, P.col
+    # A vertex is beaten when a vertex within tip_radius_mm lies farther out. All pairs within the
+    # radius are ~n²/8 on a 200k-vertex atrium (out of memory), so first the cheap necessary
+    # condition: not beaten by an edge neighbour within the radius; then the ball test for the
+    # few vertices left, in chunks of bounded size.
+    E = np.concatenate([mesh.F[:, [0, 1]], mesh.F[:, [1, 2]], mesh.F[:, [2, 0]]])
+    E = np.concatenate([E, E[:, ::-1]])
+    near = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1) <= tip_radius_mm
     beaten = np.zeros(V.shape[0], dtype=bool)
-    beaten[rows[r[cols] > r[rows]]] = True
+    beaten[E[near & (r[E[:, 1]] > r[E[:, 0]]), 0]] = True
+    cand = np.flatnonzero(~beaten)
+    tree = cKDTree(V)
+    chunk = max(1, int(2e7 // max(V.shape[0], 1)))
+    for s in range(0, cand.size, chunk):
+        c = cand[s : s + chunk]
+        balls = tree.query_ball_point(V[c], tip_radius_mm, return_sorted=False)
+        sizes = np.fromiter(map(len, balls), dtype=np.int64, count=len(balls))
+        idx = np.fromiter((i for b in balls for i in b), dtype=np.int64, count=int(sizes.sum()))
+        best = np.maximum.reduceat(r[idx], np.r_[0, np.cumsum(sizes)[:-1]])  # each ball holds c
+        beaten[c[best > r[c]]] = True
     tips = np.flatnonzero(~beaten)
     return tips[np.argsort(-r[tips])].astype(np.int64)
 
