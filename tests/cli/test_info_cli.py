@@ -142,3 +142,23 @@ def test_warnings_are_held_back_when_the_run_fails(tmp_path, capsys):
     path = write_mesh(Mesh(V, np.array([[0, 1, 2]])), tmp_path / "tiny.vtp")
     assert main(["la", str(path), "-o", str(tmp_path / "o.vtp"), "--lambda", "3"]) == 2
     assert "lambda" in one_error_line(capsys)
+
+
+def test_only_the_asked_command_is_built_and_help_lists_them_all(capsys):
+    """``main`` imports the module of the command it runs, not every command's library; the top
+    ``--help`` (and an unknown command's error) still name every command."""
+    from cardiac_unfold import cli
+
+    assert cli._requested_command(["project-image", "m.vtp", "i.nii"]) == "project_image"
+    assert cli._requested_command(["--help", "la"]) is None
+    assert cli._requested_command(["bogus"]) is None
+    one = cli.build_parser(only=("info",))
+    assert set(one._subparsers._group_actions[0].choices) == {"info"}
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    out = capsys.readouterr().out
+    for name in cli.COMMANDS:
+        assert name.replace("_", "-") in out
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["bogus"])
+    assert exc.value.code == 2 and "invalid choice: 'bogus'" in capsys.readouterr().err

@@ -8,7 +8,8 @@ and VTK's writer spent 0.6 s per 10 MB of output. The file layout is simple and 
 * **Writing**: one ``<AppendedData encoding="raw">`` section; every array is a block of
   ``header_type="UInt64"`` sizes followed by its bytes, little-endian. With ``compress`` each array
   is cut into 32 KiB blocks, each compressed by zlib (``compressor="vtkZLibDataCompressor"``, the
-  layout VTK writes); the blocks are compressed on a small thread pool (zlib releases the GIL).
+  layout VTK writes); the blocks are compressed on a small thread pool (zlib releases the GIL),
+  and an array zlib cannot shrink by 10 % (:data:`STORE_ABOVE`) is stored at zlib level 0.
   VTK, ParaView, pyvista and meshio read these files (the tests read them back with VTK).
 * **Reading**: the layouts VTK writes for surfaces: ``format`` ``appended`` (raw or base64),
   ``binary`` (inline base64) or ``ascii``; header ``UInt32``/``UInt64``; either byte order;
@@ -47,6 +48,10 @@ VTK_TYPES = {
 _NP_TO_VTK = {np.dtype(v).str[1:]: k for k, v in VTK_TYPES.items()}
 VTK_TRIANGLE = 5
 BLOCK_BYTES = 1 << 15  # VTK's default compression block size (32 KiB)
+#: an array whose first block zlib leaves above this fraction of its size is stored (zlib level 0,
+#: still a valid zlib stream): measured on a 200k-vertex unfold, level 1 spends 0.12 s of CPU to
+#: shrink ``uv`` by 7 %, while connectivity, ids and coordinates shrink 2-5× for 0.2 s in all
+STORE_ABOVE = 0.9
 
 
 class Unsupported(Exception):
@@ -72,7 +77,10 @@ def _blocks(raw: bytes, level: int | None, pool) -> tuple[bytes, list[bytes]]:
     n = len(raw)
     starts = range(0, n, BLOCK_BYTES) if n else []
     chunks = [raw[s : s + BLOCK_BYTES] for s in starts]
-    comp = list(pool.map(lambda c: zlib.compress(c, level), chunks)) if chunks else []
+    comp = [zlib.compress(chunks[0], level)] if chunks else []
+    if comp and len(comp[0]) > STORE_ABOVE * len(chunks[0]):
+        level = 0  # zlib cannot shrink this array (e.g. uv, random mantissas): store its blocks
+    comp += list(pool.map(lambda c: zlib.compress(c, level), chunks[1:]))
     last = n - (len(chunks) - 1) * BLOCK_BYTES if chunks else 0
     head = np.array(
         [len(chunks), BLOCK_BYTES, 0 if last == BLOCK_BYTES else last, *map(len, comp)], "<u8"
@@ -196,9 +204,14 @@ class _Decoder:
         ends = start + np.cumsum(sizes)
         if nb and ends[-1] > len(buf):
             raise ValueError("appended data is truncated")
-        return b"".join(
-            self.decompress(buf[s:e]) for s, e in zip(np.r_[start, ends[:-1]], ends)
-        )
+        return self._inflate([buf[s:e] for s, e in zip(np.r_[start, ends[:-1]], ends)])
+
+    def _inflate(self, blocks: list) -> bytes:
+        """Decompress blocks, on two threads when there are many (zlib releases the GIL)."""
+        if len(blocks) < 8:
+            return b"".join(map(self.decompress, blocks))
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            return b"".join(pool.map(self.decompress, blocks))
 
     def _b64(self, text: bytes) -> bytes:
         """Decode one base64 array (inline ``binary``, or appended base64 from its offset)."""
@@ -215,7 +228,7 @@ class _Decoder:
         total = int(head[3:].sum())
         data = base64.b64decode(text[hchars : hchars + _b64len(total)])
         ends = np.cumsum(head[3:])
-        return b"".join(self.decompress(data[s:e]) for s, e in zip(np.r_[0, ends[:-1]], ends))
+        return self._inflate([data[s:e] for s, e in zip(np.r_[0, ends[:-1]], ends)])
 
     def array(self, attrs: dict, text: bytes) -> np.ndarray:
         t = attrs.get("type")

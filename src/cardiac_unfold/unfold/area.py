@@ -59,7 +59,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft
 
 from cardiac_unfold.errors import OptionError
 from cardiac_unfold.mesh import geometry
@@ -190,6 +189,8 @@ def flow_grid(rho: np.ndarray) -> tuple[np.ndarray, int]:
     """Final positions of the (n+1)² grid nodes under the density-equalizing flow of ``rho``.
 
     Returns the displacement (n+1, n+1, 2) and the number of steps."""
+    from scipy import fft  # only the area-faithful flow needs it (25 ms of every start-up)
+
     n = rho.shape[0]
     h = 1.0 / n
     k = np.arange(n)

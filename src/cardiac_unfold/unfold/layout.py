@@ -88,19 +88,18 @@ def geometric_names(unfold, *, mirrored_frame: bool = False):
 
     # the names depend on the 3D surface only: one search per surface (a layout unfolds the same
     # mesh several times)
+    idx = [i for i, h in enumerate(unfold.holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
+    if len(idx) < 3:
+        # name_openings needs three openings whatever the appendage: skip the appendage search
+        # (geodesic rings, ~35 s on a 200k-vertex surface) whose answer would be thrown away
+        return None
     key = (hashlib.sha1(np.ascontiguousarray(unfold.V).tobytes()).hexdigest(),
            hashlib.sha1(np.ascontiguousarray(unfold.F).tobytes()).hexdigest(), bool(mirrored_frame))
     if key in _GEOMETRIC_CACHE:
         return _GEOMETRIC_CACHE[key]
     if len(_GEOMETRIC_CACHE) > 8:
         _GEOMETRIC_CACHE.clear()
-    idx = [i for i, h in enumerate(unfold.holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
     C = np.array([h.centroid_mm for i, h in enumerate(unfold.holes) if i in idx]).reshape(-1, 3)
-    if len(idx) < 3:
-        # name_openings needs three openings whatever the appendage: skip the appendage search
-        # (geodesic rings, ~35 s on a 200k-vertex surface) whose answer would be thrown away
-        _GEOMETRIC_CACHE[key] = None
-        return None
     # an appendage kept on the surface (a lobe, not a hole) tells left from right, and that every
     # hole is a vein
     laa = find_appendage(unfold.mesh)
