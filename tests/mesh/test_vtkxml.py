@@ -201,7 +201,8 @@ def test_string_arrays_and_field_data_are_named_when_left_out(tmp_path, suffix):
     _with_strings_and_field_data(m, path)
     with pytest.warns(CardiacUnfoldWarning, match=r"not kept.*'label_text'.*") as rec:
         r = read_mesh(path)
-    assert any("'patient'" in str(w.message) for w in rec)
+    assert any("field data not carried" in str(w.message) and "'patient'" in str(w.message)
+               for w in rec)
     assert set(r.point_data) == set(m.point_data)  # every numeric array is kept
     for k, v in m.point_data.items():
         _same(r.point_data[k], v)

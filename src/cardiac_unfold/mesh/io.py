@@ -110,10 +110,20 @@ def read_mesh(path, *, units: str = "mm") -> Mesh:
 
 
 def _warn_skipped(path: Path, skipped: list[str]) -> None:
-    if skipped:
+    """One warning naming the arrays left out, one naming the field data (whole-file values)."""
+    field = [s.split("'")[1] for s in skipped if s.endswith("(field data)")]
+    arrays = [s for s in skipped if not s.endswith("(field data)")]
+    if arrays:
         warnings.warn(
             f"{path}: not kept (a mesh holds numeric per-vertex and per-triangle arrays only):"
-            f" {', '.join(skipped)}",
+            f" {', '.join(arrays)}",
+            CardiacUnfoldWarning,
+            stacklevel=4,
+        )
+    if field:
+        warnings.warn(
+            f"{path}: field data not carried (values of the whole file, not of its vertices or"
+            f" triangles): {', '.join(repr(f) for f in field)}",
             CardiacUnfoldWarning,
             stacklevel=4,
         )
@@ -232,9 +242,16 @@ def _read_vtk(path: Path) -> Mesh:
         for k, v in _vtk_arrays(data.cell_data, data.n_cells, "cell", skipped).items():
             poly.cell_data[k] = v
         data = poly
-    F = _polydata_triangles(data, path)
+    F, surf = _polydata_triangles(data, path)
+    if surf is not data:
+        names = set(surf.cell_data.keys())
+        skipped += [
+            f"cell array '{k}' (its cells are not the triangles)"
+            for k in data.cell_data.keys()
+            if k not in names and not k.startswith("vtkOriginal")
+        ]
     cdata = {}
-    for k, v in _vtk_arrays(data.cell_data, data.n_cells, "cell", skipped).items():
+    for k, v in _vtk_arrays(surf.cell_data, surf.n_cells, "cell", skipped).items():
         if k.startswith("vtkOriginal"):
             continue  # VTK's own bookkeeping of a filter, not data of the file
         if v.shape[0] != F.shape[0]:
@@ -247,8 +264,10 @@ def _read_vtk(path: Path) -> Mesh:
     return Mesh(V, F, point_data=pdata, cell_data=cdata)
 
 
-def _polydata_triangles(data, path: Path) -> np.ndarray:
-    """Triangles of a PolyData; polygons and strips are triangulated with a warning."""
+def _polydata_triangles(data, path: Path):
+    """Triangles of a PolyData and the PolyData they come from (its cell arrays one per triangle
+    where that can be known); polygons and strips are triangulated with a warning, each triangle
+    keeping the cell values of its polygon (VTK's triangle filter copies them)."""
     import pyvista as pv
 
     if data.n_cells == 0 or data.n_faces == 0:
@@ -261,6 +280,12 @@ def _polydata_triangles(data, path: Path) -> np.ndarray:
         surf = pv.PolyData(data.points, faces=data.faces) if data.n_faces else data
         if data.n_strips:
             surf = surf + pv.PolyData(data.points, strips=data.strips)
+        else:  # VTK orders cells verts, lines, polys: the polygons' values are one slice
+            first = data.n_verts + data.n_lines
+            for k in data.cell_data.keys():
+                a = data.cell_data[k]
+                if np.asarray(a).dtype.kind in "biuf" and len(a) == data.n_cells:
+                    surf.cell_data[k] = np.asarray(a)[first : first + surf.n_cells]
     if not surf.is_all_triangles:
         n_before = surf.n_cells
         with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False):
@@ -275,7 +300,7 @@ def _polydata_triangles(data, path: Path) -> np.ndarray:
                 f"{path}: triangulation changed the vertex count; cannot keep vertex order"
             )
         surf = tri
-    return np.asarray(surf.regular_faces, dtype=np.int64)
+    return np.asarray(surf.regular_faces, dtype=np.int64), surf
 
 
 # ---------------------------------------------------------------------------------------------
