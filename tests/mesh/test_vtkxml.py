@@ -65,6 +65,14 @@ def test_every_array_kind_round_trips_exactly(tmp_path, suffix):
                 assert back[k].dtype == v.dtype, k
 
 
+def test_array_names_with_xml_characters_round_trip_and_vtk_reads_them(tmp_path):
+    m = _mesh()
+    name = 'a<b>&"c" d\'e'
+    path = write_mesh(m.with_point_data(**{name: np.arange(m.n_vertices)}), tmp_path / "n.vtp")
+    np.testing.assert_array_equal(read_mesh(path).point_data[name], np.arange(m.n_vertices))
+    assert name in _vtk_read(path)[2]
+
+
 def test_bool_arrays_come_back_as_uint8(tmp_path):
     m = _mesh()
     flag = np.arange(m.n_vertices) % 3 == 0

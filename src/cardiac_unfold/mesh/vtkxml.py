@@ -29,6 +29,8 @@ import re
 import zlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from xml.sax.saxutils import escape as xml_escape
+from xml.sax.saxutils import unescape as xml_unescape
 
 import numpy as np
 
@@ -138,9 +140,7 @@ def write_vtk_xml(path, V, F, point_data, cell_data, *, kind: str = "PolyData", 
             for name, a in arrays:
                 ncomp = a.shape[1] if a.ndim == 2 else 1
                 head, body = _blocks(a.tobytes(), compress, pool)
-                esc = (
-                    name.replace("&", "&amp;").replace('"', "&quot;").replace("<", "&lt;")
-                )
+                esc = xml_escape(name, {'"': "&quot;"})
                 xml.append(
                     f'        <DataArray type="{_NP_TO_VTK[a.dtype.str[1:]]}" Name="{esc}"'
                     f' NumberOfComponents="{ncomp}" format="appended" offset="{offset}"/>'
@@ -313,7 +313,7 @@ def read_vtk_xml(path) -> tuple[np.ndarray, np.ndarray, dict, dict, list[str]]:
             if stack and stack[-1] == tag:
                 stack.pop()
             continue
-        a = dict(_ATTR.findall(rest))
+        a = {k: xml_unescape(v, {"&quot;": '"', "&apos;": "'"}) for k, v in _ATTR.findall(rest)}
         if tag == "Piece":
             piece = a
         where = stack[-1] if stack else ""
