@@ -27,6 +27,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[all,test,bench]"
+	$(BIN)/python benchmarks/bench_cli.py
 	$(BIN)/python benchmarks/bench_la_unfold.py
 	$(BIN)/python benchmarks/bench_locate.py --offset-mm 0 0.1 1
 	$(BIN)/python benchmarks/bench_solvers.py --vertices 100000 1000000 --lam 1
