@@ -40,7 +40,9 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-B003 = HERE.parent.parent / "shared" / "data" / "vampy_lasc_b003" / "models" / "atrium" / "atrium.vtp"
+B003 = (
+    HERE.parent.parent / "shared" / "data" / "vampy_lasc_b003" / "models" / "atrium" / "atrium.vtp"
+)
 
 
 def _cli() -> list[str]:
@@ -92,8 +94,12 @@ def io_alternatives(out_vtp: Path, tmp: Path, repeat: int) -> tuple[list, dict]:
     row("cardiac-unfold (NumPy VTK XML, zlib 1)", "write", lambda: write_mesh(mesh, p), p)
     row("cardiac-unfold (NumPy VTK XML, zlib 1)", "read", lambda: read_mesh(p))
     p0 = tmp / "ours_raw.vtp"
-    row("cardiac-unfold (NumPy VTK XML, uncompressed)", "write",
-        lambda: vtkxml.write_vtk_xml(p0, V, F, pd, {}, compress=None), p0)
+    row(
+        "cardiac-unfold (NumPy VTK XML, uncompressed)",
+        "write",
+        lambda: vtkxml.write_vtk_xml(p0, V, F, pd, {}, compress=None),
+        p0,
+    )
     row("cardiac-unfold (NumPy VTK XML, uncompressed)", "read", lambda: read_mesh(p0))
 
     import vtkmodules.vtkIOXML  # noqa: F401  (import outside the timing)
@@ -102,8 +108,12 @@ def io_alternatives(out_vtp: Path, tmp: Path, repeat: int) -> tuple[list, dict]:
     from igl_la import read_vtk, write_vtk
 
     pv_ = tmp / "vtk.vtp"
-    row("VTK XML reader/writer (appended raw, zlib 1)", "write",
-        lambda: write_vtk(str(pv_), V, F, pd), pv_)
+    row(
+        "VTK XML reader/writer (appended raw, zlib 1)",
+        "write",
+        lambda: write_vtk(str(pv_), V, F, pd),
+        pv_,
+    )
     row("VTK XML reader/writer (appended raw, zlib 1)", "read", lambda: read_vtk(str(pv_)))
     import pyvista as pv
 
@@ -146,8 +156,14 @@ def import_costs(rounds: int) -> list:
     for _ in range(rounds):
         for k, code in cases.items():
             got[k].append(_run([py, "-c", code]))
-    return [{"what": k, "wall_s": float(np.median([w for w, _ in v])),
-             "cpu_s": float(np.median([c for _, c in v]))} for k, v in got.items()]
+    return [
+        {
+            "what": k,
+            "wall_s": float(np.median([w for w, _ in v])),
+            "cpu_s": float(np.median([c for _, c in v])),
+        }
+        for k, v in got.items()
+    ]
 
 
 def main() -> None:
@@ -161,9 +177,11 @@ def main() -> None:
     import cardiac_unfold
 
     load0 = os.getloadavg()
-    print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.processor() or platform.machine()},"
-          f" {os.cpu_count()} CPUs; Python {platform.python_version()}, NumPy {np.__version__};"
-          f" cardiac-unfold {cardiac_unfold.__version__}; load average {load0[0]:.1f}")
+    print(
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.processor() or platform.machine()},"
+        f" {os.cpu_count()} CPUs; Python {platform.python_version()}, NumPy {np.__version__};"
+        f" cardiac-unfold {cardiac_unfold.__version__}; load average {load0[0]:.1f}"
+    )
     tmp = Path(tempfile.mkdtemp(prefix="bench_cli_"))
     try:
         sys.path.insert(0, str(HERE))
@@ -186,20 +204,28 @@ def main() -> None:
         if igl_ok:
             igl = [py, str(HERE / "igl_la.py"), str(hemi)]
             cmds["libigl 200k (VTK I/O)"] = igl + [str(tmp / "h_igl.vtp")]
-            cmds["libigl 200k (our I/O)"] = igl + [str(tmp / "h_igl2.vtp"), "--io", "cardiac-unfold"]
+            cmds["libigl 200k (our I/O)"] = igl + [
+                str(tmp / "h_igl2.vtp"),
+                "--io",
+                "cardiac-unfold",
+            ]
         for c in cmds.values():  # warm-up: page cache, numba/pyc caches
             _run(c)
         runs: dict[str, list] = {k: [] for k in cmds}
         for _ in range(args.rounds):
             for k, c in cmds.items():
                 runs[k].append(_run(c))
-        med = {k: (float(np.median([w for w, _ in v])), float(np.median([c for _, c in v])))
-               for k, v in runs.items()}
+        med = {
+            k: (float(np.median([w for w, _ in v])), float(np.median([c for _, c in v])))
+            for k, v in runs.items()
+        }
 
         def ratio(a, b, i):
             return float(np.median([x[i] / y[i] for x, y in zip(runs[a], runs[b])]))
 
-        print(f"\n{args.rounds} rounds; median wall / CPU seconds, and the median of the per-round ratios")
+        print(
+            f"\n{args.rounds} rounds; median wall / CPU seconds, and the median of the per-round ratios"
+        )
         print("| command | wall s | CPU s | ratio (wall) | ratio (CPU) | target |")
         print("|---|---|---|---|---|---|")
         targets = {"info b003": ("B", 2.0), "la b003": ("B", 3.0)}
@@ -211,18 +237,24 @@ def main() -> None:
             if k in targets:
                 ref, t = targets[k]
                 rw, rc = ratio(k, ref, 0), ratio(k, ref, 1)
-                print(f"| {k} | {w:.3f} | {c:.3f} | {rw:.2f} × {ref} | {rc:.2f} × {ref} | ≤ {t} × |")
+                print(
+                    f"| {k} | {w:.3f} | {c:.3f} | {rw:.2f} × {ref} | {rc:.2f} × {ref} | ≤ {t} × |"
+                )
                 out["ratios"][k] = {"vs": ref, "wall": rw, "cpu": rc, "target": t}
             elif k.startswith("libigl") and k != "libigl 200k (VTK I/O)":
-                print(f"| {k} | {w:.3f} | {c:.3f} | la 200k = {ratio('la 200k', k, 0):.2f} × |"
-                      f" {ratio('la 200k', k, 1):.2f} × | |")
+                print(
+                    f"| {k} | {w:.3f} | {c:.3f} | la 200k = {ratio('la 200k', k, 0):.2f} × |"
+                    f" {ratio('la 200k', k, 1):.2f} × | |"
+                )
             else:
                 print(f"| {k} | {w:.3f} | {c:.3f} | | | |")
             out["commands"][k] = {"wall_s": w, "cpu_s": c}
         rows, timing = io_alternatives(tmp / "h_la.vtp", tmp, repeat=args.rounds)
         w_ours = rows[0]["wall_s"]
-        print(f"\nunfold_la 200k in process (best): total {timing['total']:.3f} s;"
-              f" VTP write {w_ours:.3f} s = {100 * w_ours / timing['total']:.0f} % of it (target ≤ 25 %)")
+        print(
+            f"\nunfold_la 200k in process (best): total {timing['total']:.3f} s;"
+            f" VTP write {w_ours:.3f} s = {100 * w_ours / timing['total']:.0f} % of it (target ≤ 25 %)"
+        )
         print("\n| library | op | wall s | CPU s | file MB |")
         print("|---|---|---|---|---|")
         for r in rows:

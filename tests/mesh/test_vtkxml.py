@@ -40,12 +40,18 @@ def _mesh(seed=7):
         "normal": rng.normal(size=(k, 3)).astype(np.float32),
         "nan": np.where(rng.random(k) < 0.3, np.nan, 1.0),
     }
-    cd = {"c_f64": rng.normal(size=m), "c_i32": np.arange(m, dtype=np.int32), "c_v2": rng.random((m, 2))}
+    cd = {
+        "c_f64": rng.normal(size=m),
+        "c_i32": np.arange(m, dtype=np.int32),
+        "c_v2": rng.random((m, 2)),
+    }
     return Mesh(V, F, point_data=pd, cell_data=cd)
 
 
 def _same(a, b):
-    np.testing.assert_array_equal(np.asarray(a).reshape(len(a), -1), np.asarray(b).reshape(len(b), -1))
+    np.testing.assert_array_equal(
+        np.asarray(a).reshape(len(a), -1), np.asarray(b).reshape(len(b), -1)
+    )
 
 
 # which dtypes each format stores exactly (PLY has no 64-bit integers: int64 within ±2³¹ is
@@ -92,10 +98,14 @@ def _vtk_read(path):
     d = rd.GetOutput()
     cells = d.GetPolys() if str(path).endswith(".vtp") else d.GetCells()
     conn = vtk_to_numpy(cells.GetConnectivityArray()).reshape(-1, 3)
-    pd = {d.GetPointData().GetArrayName(i): vtk_to_numpy(d.GetPointData().GetArray(i))
-          for i in range(d.GetPointData().GetNumberOfArrays())}
-    cd = {d.GetCellData().GetArrayName(i): vtk_to_numpy(d.GetCellData().GetArray(i))
-          for i in range(d.GetCellData().GetNumberOfArrays())}
+    pd = {
+        d.GetPointData().GetArrayName(i): vtk_to_numpy(d.GetPointData().GetArray(i))
+        for i in range(d.GetPointData().GetNumberOfArrays())
+    }
+    cd = {
+        d.GetCellData().GetArrayName(i): vtk_to_numpy(d.GetCellData().GetArray(i))
+        for i in range(d.GetCellData().GetNumberOfArrays())
+    }
     return vtk_to_numpy(d.GetPoints().GetData()), conn, pd, cd
 
 
@@ -104,9 +114,15 @@ def _vtk_read(path):
 def test_vtk_reads_what_we_write(tmp_path, suffix, compress):
     m = _mesh()
     path = tmp_path / f"m{suffix}"
-    vtkxml.write_vtk_xml(path, m.V, m.F, m.point_data, m.cell_data,
-                         kind="PolyData" if suffix == ".vtp" else "UnstructuredGrid",
-                         compress=compress)
+    vtkxml.write_vtk_xml(
+        path,
+        m.V,
+        m.F,
+        m.point_data,
+        m.cell_data,
+        kind="PolyData" if suffix == ".vtp" else "UnstructuredGrid",
+        compress=compress,
+    )
     V, F, pd, cd = _vtk_read(path)
     np.testing.assert_array_equal(V, m.V)
     np.testing.assert_array_equal(F, m.F)
@@ -141,8 +157,10 @@ def _vtk_write(m, path, *, mode, compressor, header64):
     pts.SetData(numpy_to_vtk(m.V, deep=True))
     d.SetPoints(pts)
     ca = vtkCellArray()
-    ca.SetData(numpy_to_vtkIdTypeArray(np.arange(0, 3 * m.n_faces + 1, 3), deep=True),
-               numpy_to_vtkIdTypeArray(m.F.ravel().astype(np.int64), deep=True))
+    ca.SetData(
+        numpy_to_vtkIdTypeArray(np.arange(0, 3 * m.n_faces + 1, 3), deep=True),
+        numpy_to_vtkIdTypeArray(m.F.ravel().astype(np.int64), deep=True),
+    )
     d.SetPolys(ca)
     for src, attr in ((m.point_data, d.GetPointData()), (m.cell_data, d.GetCellData())):
         for k, v in src.items():
@@ -152,14 +170,22 @@ def _vtk_write(m, path, *, mode, compressor, header64):
     w = vtkXMLPolyDataWriter()
     w.SetFileName(str(path))
     w.SetInputData(d)
-    getattr(w, {"ascii": "SetDataModeToAscii", "binary": "SetDataModeToBinary"}.get(
-        mode, "SetDataModeToAppended"))()
+    getattr(
+        w,
+        {"ascii": "SetDataModeToAscii", "binary": "SetDataModeToBinary"}.get(
+            mode, "SetDataModeToAppended"
+        ),
+    )()
     if mode == "appended-base64":
         w.EncodeAppendedDataOn()
     elif mode == "appended-raw":
         w.EncodeAppendedDataOff()
-    {"none": w.SetCompressorTypeToNone, "zlib": w.SetCompressorTypeToZLib,
-     "lzma": w.SetCompressorTypeToLZMA, "lz4": w.SetCompressorTypeToLZ4}[compressor]()
+    {
+        "none": w.SetCompressorTypeToNone,
+        "zlib": w.SetCompressorTypeToZLib,
+        "lzma": w.SetCompressorTypeToLZMA,
+        "lz4": w.SetCompressorTypeToLZ4,
+    }[compressor]()
     w.SetHeaderTypeToUInt64() if header64 else w.SetHeaderTypeToUInt32()
     assert w.Write() == 1
 
@@ -209,8 +235,9 @@ def test_string_arrays_and_field_data_are_named_when_left_out(tmp_path, suffix):
     _with_strings_and_field_data(m, path)
     with pytest.warns(CardiacUnfoldWarning, match=r"not kept.*'label_text'.*") as rec:
         r = read_mesh(path)
-    assert any("field data not carried" in str(w.message) and "'patient'" in str(w.message)
-               for w in rec)
+    assert any(
+        "field data not carried" in str(w.message) and "'patient'" in str(w.message) for w in rec
+    )
     assert set(r.point_data) == set(m.point_data)  # every numeric array is kept
     for k, v in m.point_data.items():
         _same(r.point_data[k], v)
@@ -228,8 +255,9 @@ def test_writing_a_string_array_names_it(tmp_path):
 def test_polygons_in_vtp_go_to_vtk_and_are_triangulated(tmp_path):
     import pyvista as pv
 
-    quad = pv.PolyData(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]),
-                       faces=[4, 0, 1, 2, 3])
+    quad = pv.PolyData(
+        np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]), faces=[4, 0, 1, 2, 3]
+    )
     quad.point_data["t"] = np.arange(4.0)
     quad.save(str(tmp_path / "q.vtp"))
     with pytest.raises(vtkxml.Unsupported, match="triangles"):
@@ -251,13 +279,23 @@ def test_truncated_vtp_of_ours_is_an_input_error(tmp_path):
 def _modules_after(code: str) -> set[str]:
     out = subprocess.run(
         [sys.executable, "-c", code + "\nimport sys, json; print(json.dumps(sorted(sys.modules)))"],
-        capture_output=True, text=True, check=True, env={"PYTHONPATH": ROOT_SRC, "PATH": ""},
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PYTHONPATH": ROOT_SRC, "PATH": ""},
     )
     return set(json.loads(out.stdout.strip().splitlines()[-1]))
 
 
-HEAVY = ("pyvista", "vtkmodules", "matplotlib", "numba", "cardiac_unfold.phantoms",
-         "scipy.integrate", "cardiac_unfold.render.maps")
+HEAVY = (
+    "pyvista",
+    "vtkmodules",
+    "matplotlib",
+    "numba",
+    "cardiac_unfold.phantoms",
+    "scipy.integrate",
+    "cardiac_unfold.render.maps",
+)
 
 
 def test_vtp_io_imports_no_vtk(tmp_path):

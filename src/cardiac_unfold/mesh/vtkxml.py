@@ -90,7 +90,9 @@ def _blocks(raw: bytes, level: int | None, pool) -> tuple[bytes, list[bytes]]:
     return head.tobytes(), comp
 
 
-def write_vtk_xml(path, V, F, point_data, cell_data, *, kind: str = "PolyData", compress: int | None = 1):
+def write_vtk_xml(
+    path, V, F, point_data, cell_data, *, kind: str = "PolyData", compress: int | None = 1
+):
     """Write a triangle surface as VTK XML ``PolyData`` (.vtp) or ``UnstructuredGrid`` (.vtu).
 
     Parameters
