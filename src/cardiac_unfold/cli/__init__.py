@@ -17,6 +17,7 @@ from cardiac_unfold.errors import CardiacUnfoldError
 COMMANDS = (
     "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
     "project_image", "gaps", "import_carto", "catheter", "import_ensite", "serve", "replay",
+    "batch", "group",
 )
 
 EPILOG = """\
@@ -31,6 +32,8 @@ examples:
   cardiac-unfold gaps la_unfold.vtp --json gaps.json --png gaps.png   # gaps in the PV rings
   cardiac-unfold import-carto Export_Study-1/ -o carto/   # CARTO 3 maps -> .vtp, points/traces -> CSV
   cardiac-unfold catheter la_unfold.vtp --positions carto/positions.csv -o tips.csv --png tips.png
+  cardiac-unfold batch manifest.csv -o cohort/ --jobs 2   # many cases: local processes or Dask
+  cardiac-unfold group cohort/ --array scar -o cohort_maps/   # cohort mean / SD / frequency maps
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
 """
