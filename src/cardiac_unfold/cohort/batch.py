@@ -194,7 +194,7 @@ def _dask(cases, outdir, force, client):
         for c in cases
     }
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(list(futures), loop=client.loop):
             c = futures[fut]
             try:
                 yield c, fut.result()

@@ -178,7 +178,7 @@ def _parse(case: Case, src: str, tmp: Path):
         raise OptionError("options set -o/--output; the batch writes OUTDIR/<id>/unfold.vtp: drop it")
     if args.json is None or Path(args.json) != tmp / SIDECAR:
         raise OptionError("options set --json; the batch writes OUTDIR/<id>/unfold.json: drop it")
-    if case.pipeline == "lv" and case.rv and Path(args.rv) != Path(case.rv):
+    if case.rv and any(t == "--rv" or t.startswith("--rv=") for t in option_tokens(case)):
         raise OptionError("options set --rv; give the RV in the manifest's rv column only")
     for dest in OUTPUT_OPTIONS[case.pipeline]:
         value = getattr(args, dest, None)

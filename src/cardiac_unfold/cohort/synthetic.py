@@ -1,8 +1,8 @@
 """A synthetic LA cohort with known scar frequencies (tests, the benchmark and the demo).
 
 Each case is an open LA phantom (:func:`cardiac_unfold.phantoms.la`) of a random anatomy from
-:data:`~cardiac_unfold.phantoms.LA_VARIANTS` (vein lengths, appendage size, a common left trunk, a
-right middle vein, a tilted valve), a random mesh resolution (``edge_mm``) and a random
+:data:`~cardiac_unfold.phantoms.LA_VARIANTS` (vein lengths, appendage size, a right middle vein, a
+tilted valve: :data:`VARIANTS`), a random mesh resolution (``edge_mm``) and a random
 anisotropic scaling of the whole atrium (each axis by a factor in ``scale_range``). Its point
 array ``scar`` (uint8 0/1) holds scar patches: patch *k* (:data:`PATCHES`: a direction from the
 LA centre, a radius) is present in a case with probability ``p_k``, drawn independently; present,
@@ -42,9 +42,11 @@ PATCHES = (
     Patch("roof", (0.0, 0.35, 1.0), 7.0, 0.4),
     Patch("inferior", (0.0, 0.6, -0.8), 6.0, 0.15),
 )
-#: anatomies drawn (indices into LA_VARIANTS): all but the 35° sideways valve, whose phantom does
-#: not open at every resolution
-VARIANTS = tuple(range(9))
+#: anatomies drawn (indices into LA_VARIANTS): all but the common left trunk (its one left ostium
+#: moves the standard layout's posterior wall by up to 0.15 of the side, measured: the patches
+#: would no longer overlap between cases) and the 35° sideways valve (its phantom does not open at
+#: every resolution)
+VARIANTS = (0, 1, 2, 3, 4, 5, 7, 8)
 #: the options every synthetic case is unfolded with: the standard layout (the template layout
 #: refuses these phantoms: their appendage is superior, the template's below the left veins, and
 #: carrying it there folds 13 % of the triangles; docs/cohorts.md), the default harmonic map

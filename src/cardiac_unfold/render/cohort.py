@@ -83,8 +83,7 @@ def plot_group_maps(gm, path, *, units: str | None = None, title: str | None = N
          "cases covering the point", f"coverage (of {gm.n_cases} cases)"),
     )
     for ax, (_, img, cmap, (vmin, vmax), cbl, ttl) in zip(axes.ravel(), panels):
-        cm = plt.get_cmap(cmap).copy()
-        cm.set_bad("0.88")
+        cm = plt.get_cmap(cmap).with_extremes(bad="0.88")
         im = ax.imshow(img, origin="lower", extent=ext, cmap=cm, vmin=vmin, vmax=vmax,
                        interpolation="nearest")
         _outline(ax, gm)
