@@ -511,8 +511,39 @@ def stage_live(out: Path, summary: dict) -> None:
                        "dropped": state["dropped"], "files": ["live/state.json"]}
 
 
+def stage_cohort(out: Path, summary: dict) -> None:
+    """A 6-case synthetic LA cohort (random anatomy, resolution, scaling, scar patches; one
+    broken file) through ``cardiac-unfold batch``, then ``cardiac-unfold group`` of its scar
+    (docs/cohorts.md)."""
+    import contextlib
+    import io
+
+    from cardiac_unfold.cli import main as cli
+    from cardiac_unfold.cohort.batch import read_summary
+    from cardiac_unfold.cohort.synthetic import synthetic_cohort
+
+    d = out / "cohort"
+    sc = synthetic_cohort(d / "inputs", 6, seed=7, edge_range_mm=(2.5, 3.0), broken=(2,))
+    log = io.StringIO()
+    with contextlib.redirect_stdout(log):
+        rc = cli(["batch", str(sc.manifest), "-o", str(d / "batch"), "--jobs", "1", "--force"])
+        rc |= cli(["group", str(d / "batch"), "--array", "scar", "-o", str(d / "group")])
+    if rc:
+        raise RuntimeError(f"cohort stage failed:\n{log.getvalue()}")
+    rows = read_summary(d / "batch" / "summary.csv")
+    summary["cohort"] = {
+        "status": {r["id"]: r["status"] + (f": {r['error']}" if r["error"] else "") for r in rows},
+        "patch_frequency_put_in": {p.name: p.probability for p in sc.patches},
+        "patch_frequency_realised": dict(zip([p.name for p in sc.patches],
+                                             sc.frequency().round(3).tolist())),
+        "files": ["cohort/batch/summary.csv", "cohort/group/scar_group.png",
+                  "cohort/group/scar_group.npz"],
+    }
+
+
 STAGES = [stage_phantoms, stage_lv, stage_lv_overlays, stage_la, stage_la_bspline,
-          stage_la_zero_click, stage_de_mri, stage_mapping, stage_metrics, stage_live]
+          stage_la_zero_click, stage_de_mri, stage_mapping, stage_metrics, stage_live,
+          stage_cohort]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import itertools
 import os
 import shutil
 import time
@@ -29,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from cardiac_unfold.cohort.case import CaseResult, run_case
+from cardiac_unfold.cohort.case import CaseResult, run_case, skipped_result
 from cardiac_unfold.cohort.manifest import Case
 from cardiac_unfold.errors import InputFileError, MissingDependencyError, OptionError
 
@@ -247,17 +248,23 @@ def run_batch(
     outdir.mkdir(exist_ok=True)
     _clean_partials(outdir)
     t0 = time.perf_counter()
+    # finished cases are skipped here, without a worker (a fingerprint is a few file hashes)
+    skipped = {} if force else {c.id: skipped_result(c, outdir) for c in cases}
+    todo = [c for c in cases if skipped.get(c.id) is None]
     client = None
     if scheduler is not None:
-        client = _dask_client(scheduler)
-        workers = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
-        stream, where = _dask(cases, outdir, force, client), scheduler
+        client = _dask_client(scheduler) if todo else None
+        workers = (sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+                   if client is not None else 0)
+        stream, where = (_dask(todo, outdir, force, client) if todo else iter(())), scheduler
     else:
-        workers = jobs or default_jobs(len(cases))
-        if workers == 1:
-            stream, where = _serial(cases, outdir, force), "serial"
+        workers = jobs or default_jobs(len(todo))
+        if workers == 1 or len(todo) <= 1:
+            stream, where = _serial(todo, outdir, force), "serial"
         else:
-            stream, where = _processes(cases, outdir, force, workers), "processes"
+            stream, where = _processes(todo, outdir, force, workers), "processes"
+    stream = itertools.chain(((c, skipped[c.id]) for c in cases if c.id not in
+                              {t.id for t in todo}), stream)
     done: dict[str, CaseResult] = {}
     summary = outdir / SUMMARY
     try:

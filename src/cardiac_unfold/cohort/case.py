@@ -162,6 +162,22 @@ def read_record(folder) -> dict | None:
     return rec
 
 
+def skipped_result(case: Case, outdir) -> CaseResult | None:
+    """The ``skipped`` result of a case already done in ``outdir`` (same fingerprint), else None
+    (also when an input file is missing: running the case reports that)."""
+    rec = read_record(Path(outdir) / case.id)
+    if rec is None:
+        return None
+    try:
+        fp = fingerprint(case)
+    except (CardiacUnfoldError, OSError):
+        return None
+    if rec.get("fingerprint") != fp:
+        return None
+    kept = {k: rec.get(k) for k in CaseResult.__dataclass_fields__ if k not in ("status", "error")}
+    return CaseResult(**{**kept, "status": "skipped", "error": ""})
+
+
 def _argv(case: Case, src: str, tmp: Path) -> list[str]:
     argv = [src, "-o", str(tmp / OUTPUT), "--json", str(tmp / SIDECAR)]
     if case.rv:
@@ -263,11 +279,10 @@ def run_case(case: Case, outdir, *, force: bool = False) -> CaseResult:
     t0 = time.perf_counter()
     tmp = None
     try:
+        done = None if force else skipped_result(case, outdir)
+        if done is not None:
+            return done
         fp = fingerprint(case)
-        rec = None if force else read_record(final)
-        if rec is not None and rec.get("fingerprint") == fp:
-            kept = {k: rec.get(k) for k in CaseResult.__dataclass_fields__ if k not in ("status", "error")}
-            return CaseResult(**{**kept, "status": "skipped", "error": ""})
         tmp = Path(tempfile.mkdtemp(prefix=f".{case.id}.", suffix=".partial", dir=outdir))
         umask = os.umask(0)
         os.umask(umask)
