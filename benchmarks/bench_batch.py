@@ -29,12 +29,14 @@ import numpy as np
 def comparable(path):
     from cardiac_unfold.cohort.batch import read_summary
 
-    return [{k: v for k, v in r.items() if k not in ("seconds", "status")} for r in read_summary(path)]
+    skip = ("seconds", "cpu_seconds", "status")
+    return [{k: v for k, v in r.items() if k not in skip} for r in read_summary(path)]
 
 
-def busy(res) -> float:
-    """Sum of the cases' own wall times (s): the work, without start-up and idle time."""
-    return float(sum(r.seconds or 0.0 for r in res.results))
+def busy(res) -> tuple[float, float]:
+    """Sums of the cases' own wall and CPU times (s): the work, without start-up and idle time."""
+    return (float(sum(r.seconds or 0.0 for r in res.results)),
+            float(sum(r.cpu_seconds or 0.0 for r in res.results)))
 
 
 def patch_centres(sc, out):
@@ -124,14 +126,15 @@ def main() -> None:
         print(f"| {p.name} | {p.probability:.2f} | {f:.3f} ({round(f * n)}/{n}) | {g:.3f} | {sd:.3f} |"
               f" {abs(f - p.probability) / sd:.2f} | {s:.3f} |")
     print(f"\n{platform.platform()}, Python {platform.python_version()}")
-    print("\n| runner | workers | wall (s) | cases/min | speed-up vs 1 worker | sum of case times (s) |"
-          " cases at once (sum / wall) |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| runner | workers | wall (s) | cases/min | speed-up vs 1 worker | sum of case wall"
+          " times (s) | cases at once (sum / wall) | CPU s per case |")
+    print("|---|---|---|---|---|---|---|---|")
     for kind in dict.fromkeys(r[0] for r in rows):
         base = next((r[2] for r in rows if r[0] == kind and r[1] == 1), None)
-        for _, w, s, cpm, b in (r for r in rows if r[0] == kind):
+        for _, w, s, cpm, (b, cpu) in (r for r in rows if r[0] == kind):
             up = f"{base / s:.2f}" if base else ""
-            print(f"| {kind} | {w} | {s:.1f} | {cpm:.1f} | {up} | {b:.1f} | {b / s:.2f} |")
+            print(f"| {kind} | {w} | {s:.1f} | {cpm:.1f} | {up} | {b:.1f} | {b / s:.2f} |"
+                  f" {cpu / max(1, n_run - len(sc.broken)):.2f} |")
 
 
 if __name__ == "__main__":

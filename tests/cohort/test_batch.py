@@ -20,7 +20,8 @@ def _rows(path):
 
 def _comparable(rows):
     """Everything but the timings and the status (ok the first time, skipped later)."""
-    return [{k: v for k, v in r.items() if k not in ("seconds", "status")} for r in rows]
+    return [{k: v for k, v in r.items() if k not in ("seconds", "cpu_seconds", "status")}
+            for r in rows]
 
 
 def test_a_broken_case_is_reported_and_the_rest_finish(cohort, local_run):
@@ -53,9 +54,10 @@ def test_a_second_run_skips_all_and_force_redoes(cohort, local_run):
     assert status == ["failed" if c.id in cohort.broken else "skipped" for c in cases]
     after = _rows(out / "summary.csv")
     assert _comparable(after) == _comparable(before)  # the same numbers, from the records
-    # ... including the seconds of the run that made each case
-    assert [r["seconds"] for r in after if r["status"] == "skipped"] == [
-        r["seconds"] for r in before if r["status"] == "ok"]
+    # ... including the times of the run that made each case
+    for k in ("seconds", "cpu_seconds"):
+        assert [r[k] for r in after if r["status"] == "skipped"] == [
+            r[k] for r in before if r["status"] == "ok"]
     forced = run_batch(cases[:2], out, jobs=1, force=True)
     assert [r.status for r in forced.results] == ["ok", "ok"]
     assert len(_rows(out / "summary.csv")) == 2  # the summary of this batch
@@ -123,3 +125,27 @@ def test_the_command_line(cohort, local_run, tmp_path, capsys):
 
 def test_default_jobs():
     assert default_jobs(1) == 1 and 1 <= default_jobs(1000) <= 1000
+
+
+def test_an_interrupted_case_never_counts_as_done(cohort, tmp_path):
+    c = read_manifest(cohort.manifest)[0]
+    out = tmp_path / "o"
+    out.mkdir()
+    half = out / f".{c.id}.x1y2.partial"  # what a killed worker leaves: outputs, no rename
+    half.mkdir()
+    (half / "unfold.vtp").write_text("half")
+    res = run_batch([c], out, jobs=1)
+    assert res.results[0].status == "ok"
+    assert sorted(p.name for p in out.iterdir()) == [c.id, "summary.csv"]
+
+
+def test_progress_bar_on_request(cohort, local_run, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CARDIAC_UNFOLD_PROGRESS", "1")  # as on a terminal
+    _, out = local_run
+    m = tmp_path / "m.csv"
+    c = read_manifest(cohort.manifest)[1]
+    m.write_text(f"id,pipeline,input,options\n{c.id},la,{c.input},{c.options}\n")
+    assert main(["batch", str(m), "-o", str(out)]) == 0  # done before: skipped
+    cap = capsys.readouterr()
+    assert f"{c.id}: skipped" in cap.out
+    assert "1/1" in cap.err and "skipped=1" in cap.err

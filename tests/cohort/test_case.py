@@ -156,3 +156,27 @@ def test_an_lv_case_is_the_lv_command(out, tmp_path, capsys):
     assert r.n_flipped == json.loads((out / "h1" / "unfold.json").read_text())["n_flipped"]
     r = run_case(Case("h2", "lv", c.input, f"--rv {c.rv}", rv=c.rv), out)
     assert r.status == "failed" and "options set --rv" in r.error
+
+
+def test_an_image_is_projected_first_as_project_image_does(out, tmp_path, capsys):
+    pytest.importorskip("SimpleITK")
+    from cardiac_unfold.mapping.deimage import write_image
+
+    ph = phantoms.la(edge_mm=3.0, seed=4)
+    de = phantoms.de_mri_la(ph, spacing_mm=(1.5, 1.5, 1.5), seed=4)
+    write_mesh(ph.mesh, tmp_path / "la.vtp")
+    write_image(de.image, tmp_path / "de.nii.gz")
+    c = Case("d1", "la", str(tmp_path / "la.vtp"), "--layout standard",
+             image=str(tmp_path / "de.nii.gz"))
+    r = run_case(c, out)
+    assert r.status == "ok", r.error
+    # the same two commands by hand
+    assert main(["project-image", c.input, c.image, "-o", str(tmp_path / "p.vtp")]) == 0
+    assert main(["la", str(tmp_path / "p.vtp"), "-o", str(tmp_path / "u.vtp"), "--layout",
+                 "standard"]) == 0
+    capsys.readouterr()
+    a, b = read_mesh(out / "d1" / "unfold.vtp"), read_mesh(tmp_path / "u.vtp")
+    for name in ("uv", "de_sd", "de_scar"):
+        assert np.array_equal(a.point_data[name], b.point_data[name]), name
+    assert a.point_data["de_scar"].any()
+    assert (out / "d1" / "projected.vtp").is_file()

@@ -14,7 +14,7 @@ code as on the command line), in parallel local processes (--jobs) or on a Dask 
 atomically: a case folder exists only once the case is complete. OUTDIR/summary.csv has one row per
 case: id,status,error,n_vertices,n_flipped,seconds, then pipeline, n_faces, conformal_mean,
 conformal_p95 (sigma1/sigma2 of the 2D map, 1 = angles kept), area_mean_abs_log2 (0 = areas kept)
-and n_warnings. status is ok, failed (error: the case's one-line error) or skipped (finished
+n_warnings and cpu_seconds. status is ok, failed (error: the case's one-line error) or skipped (finished
 before with the same options and input files). A failed case never stops the others; the exit code
 is 0 when the batch ran, even if cases failed.
 

@@ -39,6 +39,7 @@ SUMMARY = "summary.csv"
 COLUMNS = ("id", "status", "error", "n_vertices", "n_flipped", "seconds")
 EXTRA_COLUMNS = (
     "pipeline", "n_faces", "conformal_mean", "conformal_p95", "area_mean_abs_log2", "n_warnings",
+    "cpu_seconds",
 )
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 

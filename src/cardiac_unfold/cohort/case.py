@@ -79,6 +79,9 @@ class CaseResult:
         Area distortion: area-weighted mean of |log2(A2D/A3D / s)| (0 = none, 1 = a factor of 2).
     n_warnings : int
         Warnings the command gave (listed in ``case.json``).
+    cpu_seconds : float or None
+        CPU time of the worker process during the case (s, all its threads): the case's cost
+        without the waiting that other load on the machine adds to ``seconds``.
     """
 
     id: str
@@ -93,6 +96,7 @@ class CaseResult:
     conformal_p95: float | None = None
     area_mean_abs_log2: float | None = None
     n_warnings: int = 0
+    cpu_seconds: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -276,7 +280,7 @@ def run_case(case: Case, outdir, *, force: bool = False) -> CaseResult:
     """
     outdir = Path(outdir)
     final = outdir / case.id
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     tmp = None
     try:
         done = None if force else skipped_result(case, outdir)
@@ -306,6 +310,7 @@ def run_case(case: Case, outdir, *, force: bool = False) -> CaseResult:
             pipeline=case.pipeline,
             status="ok",
             seconds=time.perf_counter() - t0,
+            cpu_seconds=time.process_time() - c0,
             n_warnings=len(msgs),
             **_measure(case, tmp),
         )
