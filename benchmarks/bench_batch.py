@@ -106,7 +106,7 @@ def main() -> None:
         for w in a.workers:
             out = root / f"dask{w}"
             with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                              dashboard_address=None) as cl:
+                              dashboard_address=":0") as cl:
                 res = run_batch(cases, out, scheduler=cl.scheduler_address, force=True)
             assert comparable(out / "summary.csv") == ref, "Dask summary differs from the local one"
             rows.append(("dask LocalCluster", w, res.seconds, 60 * n_run / res.seconds, busy(res)))

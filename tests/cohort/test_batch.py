@@ -70,7 +70,7 @@ def test_dask_gives_the_same_summary(cohort, local_run, tmp_path):
     # computes (counts, flips, distortion, errors), not timings
     local = _comparable(_rows(out / "summary.csv"))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         res = run_batch(read_manifest(cohort.manifest), tmp_path / "dask",
                         scheduler=cluster.scheduler_address)
     assert res.workers == 2 and res.where == cluster.scheduler_address
