@@ -49,7 +49,7 @@ PATCHES = (
 VARIANTS = (0, 1, 2, 3, 4, 5, 7, 8)
 #: the options every synthetic case is unfolded with: the standard layout (the template layout
 #: refuses these phantoms: their appendage is superior, the template's below the left veins, and
-#: carrying it there folds 13 % of the triangles; docs/cohorts.md), the default harmonic map
+#: carrying it there folds 13–16 % of the triangles; docs/cohorts.md), the default harmonic map
 OPTIONS = "--layout standard"
 
 
