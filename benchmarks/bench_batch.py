@@ -101,11 +101,17 @@ def main() -> None:
     print(f"second run: {again.count('skipped')} skipped, {again.count('failed')} failed (the broken"
           f" one, retried) in {again.seconds:.1f} s")
     if not a.no_dask:
+        import dask
         from distributed import LocalCluster
 
+        # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which makes these cases
+        # cost 2.5x the CPU (docs/cohorts.md); unset it, and give numba one thread like the
+        # local workers
+        env = "distributed.nanny.pre-spawn-environ"
         for w in a.workers:
             out = root / f"dask{w}"
-            with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
+            with dask.config.set({f"{env}.MALLOC_TRIM_THRESHOLD_": None,
+                                  f"{env}.NUMBA_NUM_THREADS": 1}), LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
                               dashboard_address=":0") as cl:
                 res = run_batch(cases, out, scheduler=cl.scheduler_address, force=True)
             assert comparable(out / "summary.csv") == ref, "Dask summary differs from the local one"
