@@ -91,6 +91,86 @@ def test_hole_flow_moves_a_disc_exactly_and_keeps_the_border(c1, s):
     assert (e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]).min() > 0
 
 
+def _square_with_holes(holes, h=0.02):
+    """A Delaunay triangulation of the unit square (grid of spacing h) with round holes (centre,
+    radius): vertices, positively oriented faces, and each hole's loop (its circle's points)."""
+    from scipy.spatial import Delaunay
+
+    x = np.linspace(0, 1, int(round(1 / h)) + 1)
+    G = np.stack(np.meshgrid(x, x, indexing="ij"), -1).reshape(-1, 2)
+    keep = np.ones(len(G), bool)
+    rings = []
+    for c, r in holes:
+        keep &= np.linalg.norm(G - c, axis=1) > r + 0.6 * h
+        k = max(12, int(2 * np.pi * r / h))
+        t = 2 * np.pi * np.arange(k) / k
+        rings.append(np.asarray(c) + r * np.c_[np.cos(t), np.sin(t)])
+    P = np.vstack([G[keep], *rings])
+    F = Delaunay(P).simplices
+    cen = P[F].mean(axis=1)
+    inside = np.zeros(len(F), bool)
+    for c, r in holes:
+        inside |= np.linalg.norm(cen - c, axis=1) < r
+    F = F[~inside]
+    e1, e2 = P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]
+    a = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    F = np.where((a > 0)[:, None], F, F[:, ::-1])
+    start = int(keep.sum())
+    loops = []
+    for ring in rings:
+        loops.append(np.arange(start, start + len(ring)))
+        start += len(ring)
+    return P, F, loops
+
+
+def test_carry_holes_reaches_the_template_without_a_fold():
+    # hole A (r 0.08 at (0.3, 0.3)) to (0.6, 0.6), shrunk to r 0.05 (a move of 0.42 of the side,
+    # twice the real atria's PV moves). Truth: the target similarity (centre, equivalent radius of
+    # the 2D loop), every triangle positive, the square's rim on its sides, the corners fixed.
+    X, F, loops = _square_with_holes([((0.3, 0.3), 0.08)])
+    V = np.c_[X, np.zeros(len(X))]
+    hole = tpl._Hole(loops[0], np.array([0.6, 0.6]), 0.05)
+    Y, _ = tpl.carry_holes(V, X, F, [hole])
+    from cardiac_unfold.mesh import geometry
+
+    assert geometry.face_areas(Y, F).min() > 0  # no triangle turned over or collapsed
+    c, _, r = tpl._state(Y, hole)
+    np.testing.assert_allclose(c, [0.6, 0.6], atol=tpl.TOL_CENTRE)
+    assert r == pytest.approx(0.05, rel=2 * tpl.TOL_SCALE)
+    # the loop moved by a similarity: still its circle, scaled (the 24-gon's own ripple ≤ 2 %)
+    P = Y[loops[0]]
+    np.testing.assert_allclose(np.linalg.norm(P - P.mean(axis=0), axis=1), 0.05, rtol=0.02)
+    on_side = (X == 0) | (X == 1)  # each rim vertex stays on its side; corners stay
+    np.testing.assert_array_equal(Y[on_side], X[on_side])
+    corners = np.isin(X, [0.0, 1.0]).all(axis=1)
+    np.testing.assert_array_equal(Y[corners], X[corners])
+
+
+def test_carry_holes_goes_round_another_hole():
+    # A (r 0.07 at (0.3, 0.5)) to (0.7, 0.52) with an unnamed hole (r 0.05) at (0.5, 0.5) on the
+    # way: no triangle turns over, A gets round it to within 1 % of the side (the other hole's
+    # wake slows the last steps, measured 0.5 %) and the other hole is not run over.
+    X, F, loops = _square_with_holes([((0.3, 0.5), 0.07), ((0.5, 0.5), 0.05)])
+    V = np.c_[X, np.zeros(len(X))]
+    holes = [tpl._Hole(loops[0], np.array([0.7, 0.52]), 0.05), tpl._Hole(loops[1], None, None)]
+    Y, _ = tpl.carry_holes(V, X, F, holes)
+    from cardiac_unfold.mesh import geometry
+
+    assert geometry.face_areas(Y, F).min() > 0
+    assert np.linalg.norm(tpl._state(Y, holes[0])[0] - [0.7, 0.52]) < 0.01
+    cb, _, rb = tpl._state(Y, holes[1])
+    assert np.linalg.norm(cb - tpl._state(Y, holes[0])[0]) > rb + 0.05
+
+
+def test_path_goes_around_an_obstacle():
+    p = tpl._path([0.2, 0.2], [0.8, 0.8], [((0.5, 0.5), 0.15)], 0.05)
+    seg = np.diff(p, axis=0)
+    t = np.clip(((0.5 - p[:-1]) * seg).sum(1) / (seg * seg).sum(1), 0, 1)
+    d = np.linalg.norm(p[:-1] + t[:, None] * seg - 0.5, axis=1)
+    assert d.min() > 0.15 and len(p) > 2
+    np.testing.assert_array_equal(p[[0, -1]], [[0.2, 0.2], [0.8, 0.8]])
+
+
 def test_errors(opened):
     with pytest.raises(OptionError, match="square only"):
         unfold_la_template(opened, boundary="disc")
@@ -145,3 +225,43 @@ def test_locate_round_trips_on_all_three_maps(opened, kind):
     um = UnfoldMap(res.V, res.F, res.uv)
     back = um.to_xyz(um.to_uv(S).uv)
     assert np.linalg.norm(back.xyz - S, axis=1).max() < 1e-6
+
+
+#: the open atria whose holes are named from their geometry (prepare/naming.py), as in
+#: benchmarks/prepare_verify.py: (path under ../shared/data, mirrored frame)
+GEOMETRY_NAMED = {
+    "b003": ("vampy_lasc_b003/models/atrium/atrium.vtp", True),
+    **{f"shape {i}": (f"lsprior_la_shapes/LA_with_fibers_{i}.vtk", False) for i in range(1, 6)},
+    "four-chamber LA": ("pyansys_heart_la/la_endo.vtk", False),
+    "b002 gt_std": ("lasc2013_b002/data/mri/testing/b002/gt_std_mesh.vtp", True),
+    "SUM atlas": ("sum_tobon_gomez/atlas/affine_average_clipped_shortpvs.vtk", True),
+}
+#: where the template is not reached (measured, docs/la_unfold.md): b003's LSPV is a small hole
+#: in the area map that must grow ×6 (its centre is reached, 0.7 mm, but its 10-mm antrum keeps
+#: 0.24 of its share); the four-chamber LA's appendage is above the left veins and must travel
+#: 62 mm round them (42 mm short). Both maps are fold-free.
+NOT_REACHED = {"b003", "four-chamber LA"}
+
+
+@pytest.mark.parametrize("case", list(GEOMETRY_NAMED))
+def test_geometry_named_atria_on_the_template(shared_data, case):
+    from cardiac_unfold.mesh import read_mesh
+
+    path, mirrored = GEOMETRY_NAMED[case]
+    m = read_mesh(shared_data(path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CardiacUnfoldWarning)
+        res, lay = unfold_la_template(m, mirrored_frame=mirrored, keep_largest=True)
+    # the carry never folds (every step checked): 0 flips on every atrium
+    assert res.n_flipped == 0
+    met = max(h.centre_error_mm for h in lay.holes) < 1.0
+    names = hole_names(res, mirrored_frame=mirrored)
+    loops = {}
+    for h, n in zip(res.holes, names):
+        loops.setdefault(n, h.vertices)
+    shares = antrum_shares(res.V, res.F, res.uv, [loops[n] for n in PVS], PVS, radii_mm=[10.0])
+    met &= min(float(s.ratio[0]) for s in shares) >= 0.5
+    if case in NOT_REACHED:  # a known miss, strictly: reaching it fails here until listed
+        assert not met, f"{case} now reaches the template: drop it from NOT_REACHED"
+        pytest.xfail(f"{case}: template not reached (fold-free; docs/la_unfold.md)")
+    assert met, [(h.name, h.centre_error_mm) for h in lay.holes]
