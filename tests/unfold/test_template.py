@@ -249,11 +249,15 @@ def test_geometry_named_atria_on_the_template(shared_data, case):
 
     path, mirrored = GEOMETRY_NAMED[case]
     m = read_mesh(shared_data(path))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CardiacUnfoldWarning)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CardiacUnfoldWarning)
         res, lay = unfold_la_template(m, mirrored_frame=mirrored, keep_largest=True)
     # the carry never folds (every step checked): 0 flips on every atrium
     assert res.n_flipped == 0
+    # a hole left ≥ 1 mm from its template centre is warned about, by name
+    missed = [h.name for h in lay.holes if h.centre_error_mm >= 1.0]
+    said = [str(w.message) for w in caught if "not at their template centres" in str(w.message)]
+    assert bool(missed) == bool(said) and all(n in said[0] for n in missed)
     met = max(h.centre_error_mm for h in lay.holes) < 1.0
     names = hole_names(res, mirrored_frame=mirrored)
     loops = {}

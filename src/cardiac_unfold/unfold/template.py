@@ -763,6 +763,15 @@ def unfold_la_template(mesh: Mesh, *, template=None, mirrored_frame: bool = Fals
             CardiacUnfoldWarning,
             stacklevel=2,
         )
+    off = [f"{h.name} {h.centre_error_mm:.1f} mm" for h in holes if h.centre_error_mm >= 1.0]
+    if off:
+        warnings.warn(
+            "holes not at their template centres (the carry stopped where a further step would"
+            f" fold a triangle): {', '.join(off)}; the map is fold-free, the layout report gives"
+            " each hole's centre_error_mm",
+            CardiacUnfoldWarning,
+            stacklevel=2,
+        )
     res = replace(
         free,
         mesh=free.mesh.with_point_data(uv=uv_mm),
