@@ -128,9 +128,8 @@ def test_carry_holes_reaches_the_template_without_a_fold():
     # twice the real atria's PV moves). Truth: the target similarity (centre, equivalent radius of
     # the 2D loop), every triangle positive, the square's rim on its sides, the corners fixed.
     X, F, loops = _square_with_holes([((0.3, 0.3), 0.08)])
-    V = np.c_[X, np.zeros(len(X))]
     hole = tpl._Hole(loops[0], np.array([0.6, 0.6]), 0.05)
-    Y, _ = tpl.carry_holes(V, X, F, [hole])
+    Y, _ = tpl.carry_holes(X, F, [hole])
     from cardiac_unfold.mesh import geometry
 
     assert geometry.face_areas(Y, F).min() > 0  # no triangle turned over or collapsed
@@ -151,9 +150,8 @@ def test_carry_holes_goes_round_another_hole():
     # way: no triangle turns over, A gets round it to within 1 % of the side (the other hole's
     # wake slows the last steps, measured 0.5 %) and the other hole is not run over.
     X, F, loops = _square_with_holes([((0.3, 0.5), 0.07), ((0.5, 0.5), 0.05)])
-    V = np.c_[X, np.zeros(len(X))]
     holes = [tpl._Hole(loops[0], np.array([0.7, 0.52]), 0.05), tpl._Hole(loops[1], None, None)]
-    Y, _ = tpl.carry_holes(V, X, F, holes)
+    Y, _ = tpl.carry_holes(X, F, holes)
     from cardiac_unfold.mesh import geometry
 
     assert geometry.face_areas(Y, F).min() > 0

@@ -438,7 +438,7 @@ def _rigid_slivers(X: np.ndarray, F: np.ndarray, D: np.ndarray, held: np.ndarray
 
 
 
-def carry_holes(V: np.ndarray, X: np.ndarray, F: np.ndarray, holes, *, setting=None,
+def carry_holes(X: np.ndarray, F: np.ndarray, holes, *, setting=None,
                 max_step: float | None = None):
     """Carry each hole to its template centre and radius by a fold-free flow of the square.
 
@@ -448,6 +448,12 @@ def carry_holes(V: np.ndarray, X: np.ndarray, F: np.ndarray, holes, *, setting=N
         A fold-free map in the unit square (positive orientation of F).
     F : (m, 3) int, positively oriented
     holes : sequence of _Hole
+        Holes with a target are carried (phases A–C of the module notes); the others are
+        obstacles that move with the wall.
+    setting : (plateau, fall-off, source growth, affine slivers), optional
+        Default the first of :data:`CARRY_SETTINGS`.
+    max_step : float, optional
+        Largest translation of a hole per step (default :data:`STEP`).
 
     Returns
     -------
@@ -727,7 +733,7 @@ def unfold_la_template(mesh: Mesh, *, template=None, mirrored_frame: bool = Fals
         carried += [_Hole(lp, None, None) for lp in others]
         best = None
         for setting in CARRY_SETTINGS:
-            X, halved = carry_holes(V, uvn, Fo, carried, setting=setting)
+            X, halved = carry_holes(uvn, Fo, carried, setting=setting)
             miss = max(float(np.linalg.norm(_state(X, h)[0] - h.target)) for h in carried
                        if h.target is not None)
             if best is None or miss < best[0]:
