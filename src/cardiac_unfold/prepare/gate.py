@@ -1,7 +1,8 @@
 """Plausibility gate: an opening (and a layout) that fails its own checks is an error.
 
 Before an LA is flattened its opening is checked (:func:`check_opening`); after a standard layout
-its arrangement (:func:`check_layout`). ``cardiac-unfold la`` and ``prepare`` stop with one
+its arrangement (:func:`check_layout`: veins in their quadrants; on the template, every hole
+within :data:`MAX_TEMPLATE_CENTRE_ERROR_MM` of its place). ``cardiac-unfold la`` and ``prepare`` stop with one
 ``error:`` line naming the first failing loop and the option that fixes it, unless ``--force``
 is given (then the failures are printed as notes and kept in the JSON sidecar under
 ``plausibility``).
@@ -40,6 +41,7 @@ __all__ = [
     "MAX_OSTIUM_PERIMETER_MM",
     "MAX_OSTIUM_AREA_FRACTION",
     "MIN_KEPT_FRACTION",
+    "MAX_TEMPLATE_CENTRE_ERROR_MM",
     "PlausibilityError",
     "Failure",
     "check_opening",
@@ -55,6 +57,9 @@ MAX_OSTIUM_PERIMETER_MM = 100.0
 MAX_OSTIUM_AREA_FRACTION = 0.25
 #: Smallest share of the input's area an opened LA keeps.
 MIN_KEPT_FRACTION = 0.3
+#: Largest distance of a template hole's centre from its template place, mm (issue 11: "holes at
+#: their template centres within 1 mm"; the carry reaches 0.00–0.84 mm wherever it succeeds).
+MAX_TEMPLATE_CENTRE_ERROR_MM = 1.0
 
 _PV = ("LSPV", "LIPV", "RSPV", "RIPV")
 
@@ -130,16 +135,35 @@ def check_opening(opened, input_area_mm2: float | None = None) -> list[Failure]:
 
 
 def check_layout(layout) -> list[Failure]:
-    """Check a standard layout: every named vein in its quadrant."""
-    if layout is None or layout.quadrants_ok:
+    """Check a layout: every named vein in its quadrant; on the template, every hole at its place.
+
+    A template hole whose centre ends :data:`MAX_TEMPLATE_CENTRE_ERROR_MM` or more from its
+    template centre (the hole carry stopped where a further step would fold a triangle) makes the
+    map no longer comparable across patients, which is what the template is for: an error.
+    """
+    if layout is None:
         return []
-    return [Failure(
-        "quadrants", "PV",
-        "the veins are not in their quadrants of the standard layout (LSPV upper-left, LIPV"
-        " lower-left, RSPV upper-right, RIPV lower-right)",
-        "check the vein names (--pv NAME:X,Y,Z, --labels, or --mirrored-frame for a left-handed"
-        " frame)",
-    )]
+    out = []
+    if not layout.quadrants_ok:
+        out.append(Failure(
+            "quadrants", "PV",
+            "the veins are not in their quadrants of the standard layout (LSPV upper-left, LIPV"
+            " lower-left, RSPV upper-right, RIPV lower-right)",
+            "check the vein names (--pv NAME:X,Y,Z, --labels, or --mirrored-frame for a"
+            " left-handed frame)",
+        ))
+    off = [h for h in getattr(layout, "holes", ()) if h.centre_error_mm >= MAX_TEMPLATE_CENTRE_ERROR_MM]
+    if off:
+        out.append(Failure(
+            "template", ", ".join(h.name for h in off),
+            "holes not at their template centres: "
+            + ", ".join(f"{h.name} {h.centre_error_mm:.1f} mm off" for h in off)
+            + f" (allowed < {MAX_TEMPLATE_CENTRE_ERROR_MM:g} mm; moving them further would fold"
+            " the map)",
+            "use --layout standard (each hole where the surface puts it), or check the vein and"
+            " appendage names",
+        ))
+    return out
 
 
 def check_map(unfold, layout_name: str | None = None) -> list[Failure]:
