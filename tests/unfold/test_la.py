@@ -487,9 +487,10 @@ def test_symmetric_assembly_equals_the_full_one_even_with_repeated_indices(metho
     fixed = rng.permutation(m.n_vertices)[: m.n_vertices // 3]
     fuv = rng.normal(size=(fixed.size, 2))
     w, spd = la_mod._directed_weights(V, F, 1.0, method)
-    assert spd
+    assert spd and w.size == 3 * F.shape[0]  # the symmetric half: blocks 0-2
     Au, bu, fu = la_mod._assemble(m.n_vertices, F, w, fixed, fuv, upper=True)
-    Af, bf, ff = la_mod._assemble(m.n_vertices, F, w, fixed, fuv, upper=False)
+    # the full six-entry set: blocks 3-5 (pairs (j, i)) repeat blocks 0-2 for symmetric weights
+    Af, bf, ff = la_mod._assemble(m.n_vertices, F, np.r_[w, w], fixed, fuv, upper=False)
     np.testing.assert_array_equal(fu, ff)
     full_from_upper = (Au + Au.T).toarray() - np.diag(Au.diagonal())
     # the two assemblies add the same numbers in another order: rounding only (entries ~1-10)

@@ -112,10 +112,12 @@ def solve_fixed(L: sp.csr_matrix, fixed: np.ndarray, fixed_uv: np.ndarray, *, sy
     return uv, res
 
 
-def folded(uv: np.ndarray, F: np.ndarray, *, degenerate: bool = False) -> np.ndarray:
+def folded(uv: np.ndarray, F: np.ndarray, *, degenerate: bool = False,
+           areas: np.ndarray | None = None) -> np.ndarray:
     """Boolean (m,): triangles whose 2D orientation is against the positive one (folds), and
-    with ``degenerate`` also those of (numerically) zero area."""
-    a = geometry.face_areas(uv, F)
+    with ``degenerate`` also those of (numerically) zero area. ``areas``: the signed 2D areas
+    ``geometry.face_areas(uv, F)`` when already known."""
+    a = geometry.face_areas(uv, F) if areas is None else areas
     tol = FOLD_REL_AREA * max(float(np.abs(a).mean()), np.finfo(float).tiny)
     return a <= tol if degenerate else a < -tol
 
@@ -143,7 +145,7 @@ class Repair:
 
 def repair_folds(V: np.ndarray, F: np.ndarray, uv: np.ndarray, fixed: np.ndarray, *,
                  n_counted: int | None = None, collapsed: bool = True,
-                 max_rounds: int = MAX_REPAIR_ROUNDS) -> Repair:
+                 max_rounds: int = MAX_REPAIR_ROUNDS, areas: np.ndarray | None = None) -> Repair:
     """Re-solve the neighbourhood of folded (or collapsed) triangles with mean-value weights.
 
     A triangle is bad when its 2D area is negative or numerically zero while one of its vertices
@@ -170,6 +172,9 @@ def repair_folds(V: np.ndarray, F: np.ndarray, uv: np.ndarray, fixed: np.ndarray
         harmonic map's deepest cul-de-sacs (an appendage's tip) start with areas at rounding level
         and are left to the flow, which enlarges them.
     max_rounds : int
+    areas : (m,) float64, optional
+        ``geometry.face_areas(uv, F)`` when already known (the check that nothing folded then
+        costs no extra pass over the triangles).
 
     Returns
     -------
@@ -186,13 +191,14 @@ def repair_folds(V: np.ndarray, F: np.ndarray, uv: np.ndarray, fixed: np.ndarray
     # collinear rim vertices): no repair can open it; only interior collapses are repaired
     interior = movable & ~on_rim.any(axis=1)
 
-    def bad_faces():
-        bad = folded(uv, F) & movable
+    def bad_faces(a=None):
+        a = geometry.face_areas(uv, F) if a is None else a
+        bad = folded(uv, F, areas=a) & movable
         if collapsed:
-            bad |= folded(uv, F, degenerate=True) & interior
+            bad |= folded(uv, F, degenerate=True, areas=a) & interior
         return bad
 
-    bad = bad_faces()
+    bad = bad_faces(areas)
     n0 = int(bad.sum())
     if n0 == 0:
         return Repair(uv, 0, 0, 0, 0)

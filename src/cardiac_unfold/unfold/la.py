@@ -282,17 +282,21 @@ def _check_point(p, what: str) -> np.ndarray | None:
 
 # ---------------------------------------------------------------------------------------------
 # the linear system
-def _directed_weights(V, F, lam: float, method: str) -> tuple[np.ndarray, bool]:
-    """Per-triangle directed weights of the chosen method and whether the system is SPD."""
+def _directed_weights(V, F, lam: float, method: str, *, twice_area=None) -> tuple[np.ndarray, bool]:
+    """Per-triangle directed weights of the chosen method and whether the system is SPD.
+
+    SPD systems (cotangent, uniform) get the symmetric half only (blocks 0–2, what
+    :func:`_assemble` reads with ``upper=True``). ``twice_area``: ``|N|`` of every triangle when
+    already known (saves the cotangents' cross product)."""
     if method == "tutte":
-        return weights.uniform_weights(F), True
+        return weights.uniform_weights(F)[: 3 * F.shape[0]], True
     if method == "mvc":
         return weights.mean_value_weights(V, F), False
-    if lam == 1.0:
-        return weights.cotangent_weights(V, F), True
+    cot = geometry.corner_cotangents(V, F, twice_area=twice_area)
+    if method == "harmonic" or lam == 1.0:
+        return weights.cotangent_weights(V, F, cot=cot, half=True), True
     rows, _ = weights.halfedge_pairs(F)
     n = V.shape[0]
-    cot = geometry.corner_cotangents(V, F)
     wx = weights.authalic_weights(V, F, cot=cot)
     sx = np.bincount(rows, np.abs(wx), minlength=n)
     w = (1.0 - lam) * wx / np.where(sx > 0, sx, 1.0)[rows]
@@ -311,9 +315,9 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     the triangles gives every entry's row and column, the diagonal is a ``bincount`` whose tail
     (the fixed rows) is dropped, and one COO→CSR conversion sums the two triangles of each edge.
     ``upper``: ``w`` is symmetric (``w_ij = w_ji`` within each triangle); only one entry per
-    triangle edge is used (blocks 0–2, stored at (min, max)) and only the upper triangle with the
-    diagonal is stored (what a Cholesky factorization reads; half the assembly). Returns ``A``
-    (CSR), ``b`` (n_free, 2) and the free vertices.
+    triangle edge is used (blocks 0–2, stored at (min, max); ``w`` may hold just those ``3m``)
+    and only the upper triangle with the diagonal is stored (what a Cholesky factorization
+    reads; half the assembly). Returns ``A`` (CSR), ``b`` (n_free, 2) and the free vertices.
     """
     idx = np.int32 if 6 * F.shape[0] + n < 2**31 - 1 else np.int64  # int32: half the traffic
     m = F.shape[0]
@@ -362,29 +366,35 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     return A, b, free
 
 
-def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str):
-    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds, Repair or None).
+def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str, twice_area=None):
+    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds, Repair or None,
+    signed 2D areas (m,) of ``uv`` on ``F``).
 
     ``method="harmonic"``: the fold-free harmonic map of :mod:`cardiac_unfold.unfold.harmonic`
-    (λ is applied afterwards by the caller)."""
+    (the cotangent system, then the local fold repair; λ is applied afterwards by the caller).
+    ``twice_area``: ``|N|`` of every triangle of ``F`` when already known."""
     t0 = time.perf_counter()
     n = V.shape[0]
-    if method == "harmonic":
-        L, _ = harmonic.intrinsic_laplacian(V, F)
-        t1 = time.perf_counter()
-        uv, res = harmonic.solve_fixed(L, fixed, fixed_uv, symmetric=True, solver=solver)
-        rep = harmonic.repair_folds(V, F, uv, fixed)
-        return rep.uv, res, t1 - t0, rep
-    w, spd = _directed_weights(V, F, lam, method)
+    w, spd = _directed_weights(V, F, lam, method, twice_area=twice_area)
     A, b, free = _assemble(n, F, w, fixed, fixed_uv, upper=spd)
+    del w
     t1 = time.perf_counter()
     uv = np.empty((n, 2))
     uv[fixed] = fixed_uv
     if free.size == 0:
-        return uv, solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0), t1 - t0, None
-    res = solvers.solve(A, b, symmetric=spd, solver=solver, storage="upper" if spd else "full")
-    uv[free] = res.X
-    return uv, res, t1 - t0, None
+        res = solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0)
+    else:
+        res = solvers.solve(A, b, symmetric=spd, solver=solver, storage="upper" if spd else "full")
+        uv[free] = res.X
+    del A
+    a2 = geometry.face_areas(uv, F)
+    rep = None
+    if method == "harmonic":
+        rep = harmonic.repair_folds(V, F, uv, fixed, areas=a2)
+        if rep.n_folded_before:
+            uv = rep.uv
+            a2 = geometry.face_areas(uv, F)
+    return uv, res, t1 - t0, rep, a2
 
 
 def parameterize(
@@ -481,7 +491,7 @@ def parameterize(
             f"{int((~used).sum())} vertices are not used by any triangle; drop them first"
             " (cardiac_unfold.mesh.checks.repair)"
         )
-    uv, _, _, _ = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)
+    uv = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)[0]
     return uv
 
 
@@ -525,20 +535,33 @@ def _clean(mesh: Mesh, twice_area: np.ndarray) -> np.ndarray | None:
     return bh if int(topology.connected_face_components(F, n).max()) == 0 else None
 
 
-def _capped_orientation(V, F, N, loops: list[np.ndarray], area: float) -> str:
+def _capped_orientation(V, F, N, centres, fans, area: float) -> str:
     """``"outward"``, ``"inward"`` or ``"flat"``: sign of the volume inside the surface once every
-    loop is capped by a fan (``N``: the unnormalised face normals of ``F``, reused)."""
+    loop is capped by a fan (``N``: the unnormalised face normals of ``F``, reused; ``centres``,
+    ``fans``: :func:`hole_fans` of every boundary loop)."""
     o = V.mean(axis=0)
-    vol = float(np.einsum("ij,ij->i", V[F[:, 0]] - o, N).sum())
-    C, fans = hole_fans(V, loops)
+    # Σ (a − o)·N = Σ a·N − o·Σ N: one gather of the first corners, no (m, 3) temporaries
+    vol = float(np.einsum("ij,ij->", np.take(V, F[:, 0], axis=0), N) - o @ N.sum(axis=0))
     if fans.size:
-        W = np.concatenate([V, C]) - o
+        W = np.concatenate([V, centres]) - o
         a, b, c = W[fans[:, 0]], W[fans[:, 1]], W[fans[:, 2]]
         vol += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum())
     vol /= 6.0
     if abs(vol) <= 1e-6 * area**1.5:
         return "flat"
     return "outward" if vol > 0 else "inward"
+
+
+def _without_loop(centres, fans, loops, k: int, n: int):
+    """:func:`hole_fans` of ``loops`` without loop ``k``'s centre and fan (the others' centres
+    renumbered ``n, n + 1, ...``): the same arrays ``hole_fans`` gives for the other loops."""
+    if not loops:
+        return centres, fans
+    sizes = np.array([lp.size for lp in loops])
+    start = int(sizes[:k].sum())
+    fans = np.delete(fans, np.s_[start : start + int(sizes[k])], axis=0)
+    fans[:, 2] -= fans[:, 2] > n + k  # centres after loop k move down by one
+    return np.delete(centres, k, axis=0), fans
 
 
 def unfold_la(
@@ -740,8 +763,8 @@ def unfold_la(
         s = default_start(V, F, rim, areas=areas3)
     rim = np.roll(rim, -s)
     others = [i for i in range(len(loops)) if i != mv]
-    hole_loops = [loops[i] for i in others]
-    orientation = _capped_orientation(V, F, normals, loops, tot3)
+    centres_all, fans_all = hole_fans(V, loops)  # every loop capped: the orientation test
+    orientation = _capped_orientation(V, F, normals, centres_all, fans_all, tot3)
 
     records = []
     plab = out.point_data.get("autolabels")
@@ -766,11 +789,18 @@ def unfold_la(
     t_prep = time.perf_counter()
 
     # --- solve on the temporarily filled disc ---------------------------------------------------
-    centres, fans = hole_fans(V, hole_loops)
+    # the holes' fans are those of the capped surface without the rim's (hole_fans numbers the
+    # centres in loop order, so the rim's centre and fan are dropped and the others renumbered)
+    centres, fans = _without_loop(centres_all, fans_all, loops, mv, n)
     Vf = np.concatenate([V, centres]) if centres.size else V
     Ff = np.concatenate([F, fans]) if fans.size else F
+    tw = twice_area
+    if fans.size:
+        tw = np.concatenate([tw, np.linalg.norm(geometry.face_normals(Vf, fans, unit=False), axis=1)])
     buv = boundary_positions(rim_parameter(V, rim), boundary)
-    uvf, res, t_asm, repair = _solve_uv(Vf, Ff, rim, buv, lam=lam, method=method, solver=solver)
+    uvf, res, t_asm, repair, a2f = _solve_uv(
+        Vf, Ff, rim, buv, lam=lam, method=method, solver=solver, twice_area=tw
+    )
     t_flow = 0.0
     flow = None
     if method == "harmonic" and lam < 1.0:
@@ -781,11 +811,13 @@ def unfold_la(
             uvf, Ff, target, boundary=boundary, lam=lam, fixed=rim, V=Vf, n_counted=F.shape[0]
         )
         uvf = flow.uv
+        a2f = None
         t_flow = time.perf_counter() - t0
     uv = uvf[:n]
 
     # --- scale, flips, view ---------------------------------------------------------------------
-    a2 = geometry.face_areas(uv, F)
+    # the real triangles come first in Ff and use only real vertices: their areas are a2f[:m]
+    a2 = a2f[: F.shape[0]] if a2f is not None else geometry.face_areas(uv, F)
     tot2 = float(np.abs(a2).sum())
     scale = float(np.sqrt(tot3 / tot2)) if tot2 > 0 else 1.0
     degenerate = np.abs(a2) <= DEGENERATE_REL_AREA * tot2 / max(F.shape[0], 1)

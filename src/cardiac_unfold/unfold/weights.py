@@ -61,8 +61,10 @@ def _blocks(values: np.ndarray, corner: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(values[:, corner].T).ravel()
 
 
-def cotangent_weights(V: np.ndarray, F: np.ndarray, *, cot: np.ndarray | None = None) -> np.ndarray:
-    """Conformal (Dirichlet-energy) weights: ``cot α_ij + cot β_ij`` once summed over an edge.
+def cotangent_weights(
+    V: np.ndarray, F: np.ndarray, *, cot: np.ndarray | None = None, half: bool = False
+) -> np.ndarray:
+    """Dirichlet-energy (harmonic) weights: ``cot α_ij + cot β_ij`` once summed over an edge.
 
     In triangle (i, j, k) the pair (i, j) gets ``cot θ_k``, the cotangent of the angle opposite
     the edge, so an interior edge ends with the two opposite angles of Karim et al. eq. (2).
@@ -74,16 +76,20 @@ def cotangent_weights(V: np.ndarray, F: np.ndarray, *, cot: np.ndarray | None = 
     F : (m, 3) int64
     cot : (m, 3) float64, optional
         ``geometry.corner_cotangents(V, F)`` if already computed.
+    half : bool
+        Return only blocks 0–2 (one direction of each triangle edge): the weights are symmetric,
+        so blocks 3–5 repeat them; what an upper-triangle assembly reads.
 
     Returns
     -------
-    w : (6m,) float64, aligned with :func:`halfedge_pairs`
+    w : (6m,) float64 (``(3m,)`` with ``half``), aligned with :func:`halfedge_pairs`
 
     References
     ----------
     Desbrun, Meyer & Alliez 2002, eq. (3); Karim et al. 2014, eqs. (2)-(3).
     """
-    return _blocks(geometry.corner_cotangents(V, F) if cot is None else cot, _THIRD)
+    cot = geometry.corner_cotangents(V, F) if cot is None else cot
+    return _blocks(cot, _THIRD[:3] if half else _THIRD)
 
 
 def authalic_weights(V: np.ndarray, F: np.ndarray, *, cot: np.ndarray | None = None) -> np.ndarray:
