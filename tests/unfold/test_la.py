@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation
 
@@ -329,7 +330,7 @@ def test_real_open_las_unfold_without_flips(rel, kw, shared_data):
 
 def test_lasc_hole_labels_and_small_defect(shared_data):
     m = read_mesh(shared_data("lasc2013_b002/data/mri/testing/b002/gt_std_mesh.vtp"))
-    res = unfold_la(m, fill_holes_below_mm=15.0)
+    res = unfold_la(m, defects_below_mm=15.0)
     # the four pulmonary veins (LASC labels 76-79) and the 11-vertex defect of the challenge mesh
     assert sorted(h.label for h in res.holes) == [76, 77, 78, 79]
     assert [h.n_vertices for h in res.defects] == [11]
@@ -358,7 +359,8 @@ def test_closed_mesh_is_a_topology_error():
         ({"start_xyz": (1.0, 2.0)}, "three finite coordinates"),
         ({"start_xyz": (500.0, 0.0, 0.0)}, "mm from the nearest MV-rim vertex"),
         ({"mv_near_xyz": (500.0, 0.0, 0.0)}, "near the mitral-valve rim"),
-        ({"fill_holes_below_mm": -1.0}, "finite length"),
+        ({"defects_below_mm": -1.0}, "finite length"),
+        ({"defects_below_mm": "x"}, "not a number"),
     ],
 )
 def test_bad_options(la_open, kw, match):
@@ -455,8 +457,20 @@ def test_singular_system_is_a_topology_error():
     # a second triangle not connected to any fixed vertex: its rows have no anchor
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [5, 5, 0], [6, 5, 0], [5, 6, 0.0]])
     F = np.array([[0, 1, 3], [0, 3, 2], [4, 5, 6]])
-    with pytest.raises(TopologyError, match="singular"):
+    with pytest.raises(TopologyError, match="is singular") as err:
         parameterize(V, F, [0, 1, 2, 3], V[:4, :2], solver="superlu")
+    assert "ill-conditioned" not in str(err.value)
+
+
+def test_ill_conditioned_system_is_called_so_not_singular():
+    # SPD with condition number 1e16 (eigenvalues 1 ... 1e-16, a random orthogonal basis, seed 0):
+    # invertible, and a backward-stable factorization leaves a residual ~ eps * cond >> 1e-8, so
+    # the solver must report an ill-conditioned system with the residual it reached
+    rng = np.random.default_rng(0)
+    Q, _ = np.linalg.qr(rng.normal(size=(40, 40)))
+    A = sp.csr_matrix((Q * np.geomspace(1.0, 1e-16, 40)) @ Q.T)
+    with pytest.raises(TopologyError, match=r"ill-conditioned.*residual reached is \S+ \(> 1e-08\)"):
+        solvers.solve(A, rng.normal(size=40), symmetric=True, solver="superlu")
 
 
 def test_bad_storage_and_missing_pardiso(monkeypatch):
@@ -511,3 +525,22 @@ def test_a_piece_touching_at_one_vertex_is_reported_as_such():
     tet = np.array([[tip, b, a], [tip, c, b], [tip, a, c], [a, b, c]])
     with pytest.raises(TopologyError, match="touches the rest at a single vertex"):
         unfold_la(Mesh(V2, np.r_[F, tet]), boundary="disc")
+
+
+def test_defects_below_only_reports_small_holes_and_the_old_name_is_deprecated(la_open):
+    # unfold_la never fills a hole (that is prepare --fill-holes-below): holes shorter than the
+    # bound move from `holes` to `defects`, the output keeps every input triangle and nothing else
+    m = la_open.mesh
+    every = unfold_la(m)
+    perims = sorted(h.perimeter_mm for h in every.holes)
+    cut = 0.5 * (perims[0] + perims[1])  # between the two shortest holes: exactly one defect
+    res = unfold_la(m, defects_below_mm=cut)
+    assert [h.perimeter_mm for h in res.defects] == [perims[0]]
+    assert len(res.holes) == len(every.holes) - 1
+    assert res.mesh.n_faces == m.n_faces
+    np.testing.assert_array_equal(res.uv, every.uv)  # the solve is the same: only the report moves
+    with pytest.warns(DeprecationWarning, match="never filled holes.*defects_below_mm"):
+        old = unfold_la(m, fill_holes_below_mm=cut)
+    assert [h.perimeter_mm for h in old.defects] == [perims[0]]
+    with pytest.raises(OptionError, match="defects_below_mm only"):
+        unfold_la(m, defects_below_mm=cut, fill_holes_below_mm=cut)

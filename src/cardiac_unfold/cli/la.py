@@ -117,13 +117,15 @@ def add_parser(sub):
         help="epi: map as seen from outside (default); endo: from inside (mirrored)",
     )
     p.add_argument(
+        "--defects-below",
         "--fill-holes-below",
         dest="fill_below",
         type=float,
         default=None,
         metavar="P_MM",
         help="holes with perimeter below P_MM are small defects: reported apart from the"
-        " ostia, still open in OUT",
+        " ostia, still open in OUT (nothing is filled: prepare --fill-holes-below fills;"
+        " --fill-holes-below is this option's old name)",
     )
     p.add_argument(
         "--keep-largest", action="store_true", help="keep only the largest connected component"
@@ -289,7 +291,7 @@ def run(args) -> int:
         lam=args.lam,
         method=args.method,
         mv_near_xyz=mv_near,
-        fill_holes_below_mm=args.fill_below,
+        defects_below_mm=args.fill_below,
         view=args.view,
         keep_largest=args.keep_largest,
         solver=args.solver,

@@ -45,9 +45,12 @@ Design choices (each also stated where it is implemented)
   reflection in the line through the start and the domain centre ((u, v) → (v, u) on the square,
   (u, v) → (u, −v) on the disc). ``n_flipped`` counts triangles whose 2D orientation is opposite
   to the one the boundary's direction imposes (folds), whatever the view.
-* **Holes** below ``fill_holes_below_mm`` (perimeter) are small *defects*: filled for the solve
-  like every hole, reported under ``defects`` rather than ``holes``, and, like every hole, left
-  open in the output, whose cells are always the real surface triangles.
+* **Holes** below ``defects_below_mm`` (perimeter) are small *defects*: closed by a fan for the
+  solve like every hole, reported under ``defects`` rather than ``holes``, and, like every hole,
+  left open in the output, whose cells are always the real surface triangles. Nothing is filled
+  in the surface: that is :func:`cardiac_unfold.prepare.open_la` (``prepare
+  --fill-holes-below``). The keyword was called ``fill_holes_below_mm`` before, a name that said
+  the opposite; it is still accepted, with a ``DeprecationWarning``.
 * **Scale**: ``uv`` is multiplied by ``scale`` (mm per unit of the normalised domain) chosen so
   that the total 2D area of the real triangles (absolute values) equals their total 3D area.
 
@@ -134,7 +137,7 @@ class LAUnfold:
     holes : tuple of Hole
         The other boundary loops (PV ostia, LAA, defects), longest first.
     defects : tuple of Hole
-        Holes with perimeter below ``fill_holes_below_mm`` (reported apart, still open).
+        Holes with perimeter below ``defects_below_mm`` (reported apart, still open).
     n_flipped : int
         Real triangles with 2D orientation against the map's (a fold).
     n_degenerate : int
@@ -572,10 +575,11 @@ def unfold_la(
     method: str = "harmonic",
     start_xyz=None,
     mv_near_xyz=None,
-    fill_holes_below_mm: float | None = None,
+    defects_below_mm: float | None = None,
     view: str = "epi",
     keep_largest: bool = False,
     solver: str = "auto",
+    fill_holes_below_mm: float | None = None,
 ) -> LAUnfold:
     """Flatten an LA surface opened at the mitral valve onto a square or a disc.
 
@@ -608,9 +612,11 @@ def unfold_la(
         :func:`cardiac_unfold.unfold.boundary.default_start`.
     mv_near_xyz : (3,) float, mm, optional
         A point near the MV rim: the boundary loop with the vertex nearest to it is the rim.
-    fill_holes_below_mm : float, mm, optional
-        Holes whose perimeter is below this are small defects: filled for the solve like every
-        hole but reported in ``defects`` instead of ``holes``. They stay open in the output.
+    defects_below_mm : float, mm, optional
+        Holes whose perimeter is below this are small defects: reported in ``defects`` instead
+        of ``holes`` (closed by a fan for the solve like every hole, open in the output). Nothing
+        is filled: to fill small holes in the surface use :func:`cardiac_unfold.prepare.open_la`
+        (``cardiac-unfold prepare --fill-holes-below``).
     view : {"epi", "endo"}
         ``"epi"``: the map as seen from outside the atrium; ``"endo"``: from inside (mirrored
         about the line through the start and the domain centre, so the start stays in place).
@@ -618,6 +624,8 @@ def unfold_la(
         Keep only the largest connected component instead of failing on several.
     solver : {"auto", "pardiso", "superlu"}
         Sparse direct solver (:mod:`cardiac_unfold.unfold.solvers`).
+    fill_holes_below_mm : float, mm, optional
+        Deprecated name of ``defects_below_mm`` (it never filled anything); warns.
 
     Returns
     -------
@@ -672,10 +680,28 @@ def unfold_la(
     start_xyz = _check_point(start_xyz, "the start point")
     mv_near_xyz = _check_point(mv_near_xyz, "the MV point")
     if fill_holes_below_mm is not None:
-        fill_holes_below_mm = float(fill_holes_below_mm)
-        if not (fill_holes_below_mm >= 0 and np.isfinite(fill_holes_below_mm)):
+        if defects_below_mm is not None:
             raise OptionError(
-                f"fill-holes-below {fill_holes_below_mm:g} mm must be a finite length >= 0"
+                "give defects_below_mm only (fill_holes_below_mm is its deprecated name)"
+            )
+        warnings.warn(
+            "unfold_la(fill_holes_below_mm=...) is deprecated: it never filled holes, it only"
+            " reports the small ones as defects; use defects_below_mm=... (to fill small holes"
+            " use cardiac_unfold.prepare.open_la / prepare --fill-holes-below)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        defects_below_mm = fill_holes_below_mm
+    if defects_below_mm is not None:
+        try:
+            defects_below_mm = float(defects_below_mm)
+        except (TypeError, ValueError) as exc:
+            raise OptionError(
+                f"defects-below {defects_below_mm!r} is not a number; expected a length in mm"
+            ) from exc
+        if not (defects_below_mm >= 0 and np.isfinite(defects_below_mm)):
+            raise OptionError(
+                f"defects-below {defects_below_mm:g} mm must be a finite length >= 0"
             )
 
     # --- prepare: repairs, loops, topology ------------------------------------------------------
@@ -781,11 +807,11 @@ def unfold_la(
             )
         )
     records.sort(key=lambda h: -h.perimeter_mm)
-    if fill_holes_below_mm is None:
+    if defects_below_mm is None:
         holes, defects = tuple(records), ()
     else:
-        holes = tuple(h for h in records if h.perimeter_mm >= fill_holes_below_mm)
-        defects = tuple(h for h in records if h.perimeter_mm < fill_holes_below_mm)
+        holes = tuple(h for h in records if h.perimeter_mm >= defects_below_mm)
+        defects = tuple(h for h in records if h.perimeter_mm < defects_below_mm)
     t_prep = time.perf_counter()
 
     # --- solve on the temporarily filled disc ---------------------------------------------------

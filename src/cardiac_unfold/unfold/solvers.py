@@ -174,7 +174,10 @@ def solve(
     MissingDependencyError
         ``solver="pardiso"`` without pypardiso installed (extra ``fast``).
     TopologyError
-        The system is singular (e.g. a part of the mesh not connected to any fixed vertex).
+        No setting solved the system: a factorization found it exactly singular (e.g. a part of
+        the mesh not connected to any fixed vertex), or every solution left a relative residual
+        above :data:`RESIDUAL_TOL` (numerically singular or too ill-conditioned, e.g. slivers
+        whose cotangent weights are 1e8); the message says which, with the residual reached.
     """
     if solver not in SOLVERS:
         raise OptionError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
@@ -197,6 +200,7 @@ def solve(
     attempts += [("superlu", True), ("superlu", False)]
     fact = slv = 0.0
     last_exc = None
+    best = np.inf  # smallest residual any attempt reached
     for kind, flag in attempts:
         if full is None and not (kind == "pardiso" and flag == "cholesky"):
             full = _full_from_upper(A)
@@ -220,7 +224,15 @@ def solve(
         res = _residual(A, X, B2, upper) if np.isfinite(X).all() else np.inf
         if res <= RESIDUAL_TOL:
             return SparseSolve(X[:, 0] if one else X, name, fact, slv, res)
+        best = min(best, res)
         last_exc = None
+    if np.isfinite(best):  # solutions were found, none accurate: ill-conditioned, not singular
+        raise TopologyError(
+            "the linear system of the parameterization is too ill-conditioned to solve"
+            f" accurately: the best relative residual reached is {best:.1e} (> {RESIDUAL_TOL:g});"
+            " the mesh probably has near-degenerate (sliver) triangles or a part barely attached"
+            " to the rest; run cardiac-unfold info on the mesh and repair it"
+        )
     detail = f" ({last_exc})" if last_exc is not None else ""
     raise TopologyError(
         f"the linear system of the parameterization is singular{detail}: some part of the mesh is"
