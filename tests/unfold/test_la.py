@@ -544,3 +544,25 @@ def test_defects_below_only_reports_small_holes_and_the_old_name_is_deprecated(l
     assert [h.perimeter_mm for h in old.defects] == [perims[0]]
     with pytest.raises(OptionError, match="defects_below_mm only"):
         unfold_la(m, defects_below_mm=cut, fill_holes_below_mm=cut)
+
+
+def test_the_row_normalised_mix_is_not_the_gradient_of_the_mixed_energy():
+    # What the docs say: for 0 < lam < 1 `desbrun` mixes the cotangent and chi systems after
+    # normalising each row, which is not the gradient equation lam*grad E_A + (1-lam)*grad E_chi = 0
+    # (the two raw systems added with one factor). On a curved mesh the two solutions differ;
+    # at lam = 1 the row normalisation changes nothing (same solution as the raw cotangent system).
+    from cardiac_unfold.unfold import harmonic
+
+    m = phantoms.hemisphere(radius_mm=20.0, n_vertices=600, seed=0)
+    V, F = m.V, m.F
+    rim = topology.boundary_loops(F, m.n_vertices)[0]
+    buv = boundary_positions(np.linspace(0, 1, rim.size, endpoint=False), "disc")
+    lam = 0.5
+    mixed = parameterize(V, F, rim, buv, lam=lam, method="desbrun")
+    La = weights.laplacian(m.n_vertices, F, weights.cotangent_weights(V, F))
+    Lx = weights.laplacian(m.n_vertices, F, weights.authalic_weights(V, F))
+    grad, _ = harmonic.solve_fixed(lam * La + (1 - lam) * Lx, rim, buv, symmetric=False)
+    # maps of the unit disc; measured difference 4.2e-3, the solves are accurate to ~1e-12
+    assert np.abs(mixed - grad).max() > 1e-3
+    harm, _ = harmonic.solve_fixed(La, rim, buv, symmetric=False)
+    np.testing.assert_allclose(parameterize(V, F, rim, buv, lam=1.0, method="desbrun"), harm, atol=1e-9)

@@ -5,18 +5,25 @@ discrete harmonic map with the rim fixed (cotangent weights and a local repair o
 negative weights cause, :mod:`cardiac_unfold.unfold.harmonic`; a harmonic map, not a conformal
 one, since the boundary is prescribed), λ = 0 the area-faithful map obtained from it by a
 density-equalizing flow in the square (:mod:`cardiac_unfold.unfold.area`), values between a
-measured monotone trade-off. ``method="desbrun"`` is the paper's method exactly, described next.
+measured monotone trade-off. ``method="desbrun"`` is the paper's λ-mix, described next.
 
 The LA surface, cut at the mitral valve (MV) and open at the pulmonary-vein ostia and the LAA, is
-mapped one-to-one onto a fixed convex 2D boundary by minimising
+mapped onto a fixed convex 2D boundary. Karim et al. (2014, eq. 7) state the map as the
+minimiser of
 
-.. math:: E = \\lambda E_A + (1 - \\lambda) E_\\chi
+.. math:: E = \\lambda E_A + (1 - \\lambda) E_\\chi,
 
-(Karim et al. 2014, eq. 7): ``E_A`` the Dirichlet energy with cotangent weights (the paper calls
-it conformal; with the rim fixed its minimiser is a harmonic map, not a conformal one),
-``E_χ`` Desbrun's authalic energy with χ-weights (Desbrun, Meyer & Alliez 2002). The MV rim is the
-fixed boundary, spread over the square or the circle by arc length; every other boundary loop is a
-hole, closed for the solve only by a fan to a virtual centre vertex and kept open in the output.
+``E_A`` the Dirichlet energy with cotangent weights (the paper calls it conformal; with the rim
+fixed its minimiser is a discrete harmonic map, not a conformal one) and ``E_χ`` Desbrun's
+authalic energy with χ-weights (Desbrun, Meyer & Alliez 2002). What ``method="desbrun"`` solves
+is the linear system below: at λ = 1 the gradient equation of ``E_A`` (its minimiser exactly), at
+λ = 0 Desbrun's χ system, and for 0 < λ < 1 a mix of the two systems *normalised row by row*,
+which is **not** the gradient of ``λ E_A + (1 − λ) E_χ``: a gradient would add the two raw
+systems with one global factor, while each vertex's equation here weighs the two terms by its
+own factors (see *Mixing*), so in general no energy is minimised; it keeps the end points, linear
+precision and λ's meaning across meshes. The MV rim is the fixed boundary, spread over the
+square or the circle by arc length; every other boundary loop is a hole, closed for the solve
+only by a fan to a virtual centre vertex and kept open in the output.
 
 Design choices (each also stated where it is implemented)
 --------------------------------------------------------
@@ -28,8 +35,11 @@ Design choices (each also stated where it is implemented)
 
   Any per-row factor keeps linear precision (each weight set has it row by row), uniform scaling
   of the mesh only scales ``uv``, and λ weighs the two terms alike in dense and coarse regions of
-  one mesh and across meshes. For λ = 1 the raw cotangent system is solved (the same solution,
-  symmetric positive definite: Cholesky); for λ = 0 the normalised χ system.
+  one mesh and across meshes. The price: for 0 < λ < 1 the rows are no longer the gradient of
+  ``λ E_A + (1 − λ) E_χ`` (the factors differ from row to row), so the result is not that
+  energy's minimiser. For λ = 1 the raw cotangent system is solved (the same solution,
+  symmetric positive definite: Cholesky); for λ = 0 the normalised χ system (row scaling does
+  not change its solution).
 * **Authalic angles**: the χ-weight of edge (i, j) uses the two angles at the neighbour ``x_j``
   (see :func:`~cardiac_unfold.unfold.weights.authalic_weights`), the choice for which
   ``Σ_j χ_ij (x_j − x_i)`` is the gradient of the angle sum at ``x_i`` and which reproduces flat
@@ -598,8 +608,10 @@ def unfold_la(
         map (:mod:`cardiac_unfold.unfold.harmonic`), 0 = the area-faithful map (every triangle
         keeps its share of the area, :mod:`cardiac_unfold.unfold.area`), in between the
         harmonic map moved by the area flow towards target areas ``A3^(1−λ) · A2^λ`` (a measured
-        monotone trade-off, ``docs/la_unfold.md``). ``method="desbrun"``: Karim et al.'s eq. 7,
-        the weight of the Dirichlet term (1 − lam weighs Desbrun's χ term; λ changes little).
+        monotone trade-off, ``docs/la_unfold.md``). ``method="desbrun"``: the weight of the
+        Dirichlet term in Karim et al.'s eq. 7 (1 − lam weighs Desbrun's χ term; the two systems
+        are mixed row by row after normalisation, not as the gradient of that energy; see the
+        module notes; λ changes little).
     method : {"harmonic", "desbrun", "mvc", "tutte"}
         ``"harmonic"`` (default): intrinsic-Delaunay cotangent weights plus a local repair, no
         folds on the real atria (:mod:`cardiac_unfold.unfold.harmonic`), and λ as above;
