@@ -48,6 +48,26 @@ def test_mesh_copies_and_freezes_inputs():
         m.point_data["t"][0] = 1.0
 
 
+def test_derived_meshes_share_unchanged_arrays_and_check_new_ones():
+    # replace / with_point_data share what they pass on (read-only, so no caller can change it)
+    # and still copy, freeze and check every new array
+    m = Mesh(V, F, point_data={"t": np.arange(4.0)}, cell_data={"c": [1, 2]})
+    new = np.arange(4.0) * 2
+    d = m.with_point_data(u=new)
+    assert d.V is m.V and d.F is m.F and d.point_data["t"] is m.point_data["t"]
+    assert d.cell_data is m.cell_data
+    new[0] = 7.0
+    assert d.point_data["u"][0] == 0.0  # the new array was copied
+    with pytest.raises(ValueError):
+        d.point_data["u"][1] = 1.0
+    with pytest.raises(MeshError, match="point array 'u' has 3 rows; expected 4"):
+        m.with_point_data(u=[1, 2, 3])
+    with pytest.raises(MeshError, match="cell array 'c' has 1 rows; expected 2"):
+        m.with_cell_data(c=[1])
+    moved = m.replace(V=V + 1.0)  # new vertices: a full check and copies
+    assert moved.V is not m.V and moved.point_data["t"] is not m.point_data["t"]
+
+
 def test_submesh_keeps_order_and_source_id():
     m = Mesh(V, F, point_data={"t": np.arange(4.0) * 10})
     s = m.submesh(np.array([1]))

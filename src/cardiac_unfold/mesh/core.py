@@ -92,9 +92,17 @@ def as_faces(F, n_vertices: int, *, name: str = "F") -> np.ndarray:
     return np.ascontiguousarray(F)
 
 
-def _freeze(arrays: Mapping[str, np.ndarray] | None, count: int, kind: str) -> Mapping:
+def _freeze(arrays: Mapping[str, np.ndarray] | None, count: int, kind: str,
+            frozen: Mapping[str, np.ndarray] | None = None) -> Mapping:
+    """Read-only copies of ``arrays``, each checked to have ``count`` rows. ``frozen``: the arrays
+    of a mesh with the same ``count``; one of them passed again is already a checked read-only
+    copy and is shared, not copied."""
     out = {}
+    frozen = frozen or {}
     for key, value in (arrays or {}).items():
+        if value is frozen.get(key):
+            out[str(key)] = value
+            continue
         a = np.asarray(value)
         if a.shape[:1] != (count,):
             raise MeshError(
@@ -157,10 +165,23 @@ class Mesh:
         return int(self.F.shape[0])
 
     def replace(self, **changes) -> Mesh:
-        """Return a copy with some of ``V``, ``F``, ``point_data``, ``cell_data`` replaced."""
+        """Return a copy with some of ``V``, ``F``, ``point_data``, ``cell_data`` replaced.
+
+        Arrays passed on unchanged from this mesh (read-only, already checked) are shared, not
+        copied or checked again: deriving a mesh with one new array costs that array only."""
         kw = dict(V=self.V, F=self.F, point_data=self.point_data, cell_data=self.cell_data)
         kw.update(changes)
-        return Mesh(**kw)
+        if kw["V"] is not self.V or kw["F"] is not self.F:
+            return Mesh(**kw)
+        new = object.__new__(Mesh)
+        object.__setattr__(new, "V", self.V)
+        object.__setattr__(new, "F", self.F)
+        for name, count, kind in (("point_data", self.n_vertices, "point"),
+                                  ("cell_data", self.n_faces, "cell")):
+            mine = getattr(self, name)
+            arrays = kw[name]
+            object.__setattr__(new, name, mine if arrays is mine else _freeze(arrays, count, kind, mine))
+        return new
 
     def with_point_data(self, **arrays) -> Mesh:
         """Return a copy with point arrays added or replaced."""

@@ -145,7 +145,8 @@ def area_centroid(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None)
     A = face_areas(V, F) if areas is None else np.asarray(areas, dtype=np.float64)
     F = np.asarray(F)
     w = np.bincount(F.ravel(), np.repeat(A, 3), minlength=V.shape[0])
-    return (w @ V) / (3.0 * max(float(A.sum()), np.finfo(float).tiny))
+    # einsum, not w @ V: no BLAS call (its threads' start-up costs more than this sum)
+    return np.einsum("i,ij->j", w, V) / (3.0 * max(float(A.sum()), np.finfo(float).tiny))
 
 
 def flipped_faces(uv: np.ndarray, F: np.ndarray) -> np.ndarray:

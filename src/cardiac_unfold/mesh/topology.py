@@ -205,16 +205,29 @@ def face_adjacency(
     return ph // 3, consistent
 
 
+def _vertex_components(F: np.ndarray, n_vertices: int) -> tuple[int, np.ndarray]:
+    """Number of components and a label per vertex, vertices joined along the triangles' edges
+    (a vertex graph half the size of the bipartite face-vertex graph; int32 indices below 2^31)."""
+    idx = np.int32 if n_vertices < 2**31 else np.int64
+    rows = np.concatenate([F[:, 0], F[:, 1]]).astype(idx, copy=False)
+    cols = np.concatenate([F[:, 1], F[:, 2]]).astype(idx, copy=False)
+    G = sp.csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
+    return connected_components(G, directed=False)
+
+
+def is_connected(F: np.ndarray, n_vertices: int) -> bool:
+    """Whether the triangles form one piece (connected through shared vertices); vertices used by
+    no triangle are not counted."""
+    k, lab = _vertex_components(F, n_vertices)
+    return k == 1 or np.unique(lab[F[:, 0]]).size == 1
+
+
 def connected_face_components(F: np.ndarray, n_vertices: int) -> np.ndarray:
     """Component label per face ``(m,)``, faces connected through shared vertices; label 0 is the
     component with the most faces."""
     m = F.shape[0]
-    # vertices joined along the triangles' edges (a vertex graph half the size of the bipartite
-    # face-vertex graph); a face's component is that of its first vertex
-    rows = np.concatenate([F[:, 0], F[:, 1]])
-    cols = np.concatenate([F[:, 1], F[:, 2]])
-    G = sp.csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
-    _, lab = connected_components(G, directed=False)
+    # a face's component is that of its first vertex
+    _, lab = _vertex_components(F, n_vertices)
     flab = lab[F[:, 0]]
     uniq, inv, counts = np.unique(flab, return_inverse=True, return_counts=True)
     rank = np.empty_like(counts)

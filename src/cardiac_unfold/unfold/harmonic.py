@@ -182,6 +182,11 @@ def repair_folds(V: np.ndarray, F: np.ndarray, uv: np.ndarray, fixed: np.ndarray
     """
     m = F.shape[0] if n_counted is None else int(n_counted)
     n = V.shape[0]
+    if areas is not None:  # the usual case, nothing folded or collapsed: one pass, no set-up
+        a = areas[:m]
+        tol = FOLD_REL_AREA * max(float(np.abs(areas).mean()), np.finfo(float).tiny)
+        if not (a <= tol).any():
+            return Repair(uv, 0, 0, 0, 0)
     keep = np.zeros(n, dtype=bool)
     keep[fixed] = True
     on_rim = keep[F]

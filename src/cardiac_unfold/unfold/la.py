@@ -545,7 +545,7 @@ def _clean(mesh: Mesh, twice_area: np.ndarray) -> np.ndarray | None:
     bh = topology.oriented_boundary(F, n)
     if bh is None:
         return None
-    return bh if int(topology.connected_face_components(F, n).max()) == 0 else None
+    return bh if topology.is_connected(F, n) else None
 
 
 def _capped_orientation(V, F, N, centres, fans, area: float) -> str:
@@ -555,10 +555,10 @@ def _capped_orientation(V, F, N, centres, fans, area: float) -> str:
     o = V.mean(axis=0)
     # Σ (a − o)·N = Σ a·N − o·Σ N: one gather of the first corners, no (m, 3) temporaries
     vol = float(np.einsum("ij,ij->", np.take(V, F[:, 0], axis=0), N) - o @ N.sum(axis=0))
-    if fans.size:
-        W = np.concatenate([V, centres]) - o
-        a, b, c = W[fans[:, 0]], W[fans[:, 1]], W[fans[:, 2]]
-        vol += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum())
+    if fans.size:  # fan (loop[i+1], loop[i], centre): two surface vertices and a centre
+        a, b = V[fans[:, 0]] - o, V[fans[:, 1]] - o
+        c = centres[fans[:, 2] - V.shape[0]] - o
+        vol += float(np.einsum("ij,ij->", a, np.cross(b, c)))
     vol /= 6.0
     if abs(vol) <= 1e-6 * area**1.5:
         return "flat"

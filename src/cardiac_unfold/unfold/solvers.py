@@ -86,12 +86,18 @@ def pardiso_available() -> bool:
     return True
 
 
+def _fro(M: np.ndarray) -> float:
+    """Frobenius norm by an element-wise sum: no BLAS call (``np.linalg.norm`` of an (n, 2) array
+    is a BLAS dot, whose threads spin for milliseconds on a busy machine: 7 ms at 100k rows)."""
+    return float(np.sqrt(np.einsum("ij,ij->", M, M)))
+
+
 def _residual(A: sp.csr_matrix, X: np.ndarray, B: np.ndarray, upper: bool) -> float:
-    nb = float(np.linalg.norm(B))
+    nb = _fro(B)
     AX = A @ X
     if upper:  # A holds the upper triangle of a symmetric matrix
         AX += A.T @ X - A.diagonal()[:, None] * X
-    r = float(np.linalg.norm(AX - B))
+    r = _fro(AX - B)
     return r / nb if nb > 0 else r
 
 
