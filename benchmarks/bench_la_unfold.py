@@ -8,7 +8,10 @@ saved to a temporary ``.npz``, and every case runs in a fresh Python process, so
 factorization is fresh (no solver caching) and the peak memory (``ru_maxrss``) is the case's own.
 Timings are the ``LAUnfold.timings`` of the library: ``prepare`` (checks, repairs, boundary
 loops), ``assembly`` (weights and the sparse system), ``factorization``, ``solve``, ``total``
-(everything after the mesh is in memory). ``igl.harmonic`` (libigl, optional ``bench`` extra)
+(everything after the mesh is in memory: the unfold "after loading"), and beside them the CPU
+seconds of the unfold (``time.process_time``, all threads: PARDISO's are included). The last
+lines print the size targets of issue 16 (100k vertices ≤ 0.4 s, 1M ≤ 6 s after loading) against
+the measured totals and their stage split. ``igl.harmonic`` (libigl, optional ``bench`` extra)
 solves the same fixed-boundary harmonic problem when importable, here or in ``--igl-python``.
 
 Usage::
@@ -82,7 +85,9 @@ def run_case(path: str, lam: float, solver: str) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t0 = time.perf_counter()
+        c0 = time.process_time()
         res = unfold_la(mesh, boundary="disc", lam=lam, solver=solver, start_xyz=(RADIUS_MM, 0, 0))
+        cpu = time.process_time() - c0
         wall = time.perf_counter() - t0
     V = mesh.V
     ref = V[:, :2] / (RADIUS_MM + V[:, 2:3])  # stereographic projection (λ = 1 limit)
@@ -96,6 +101,7 @@ def run_case(path: str, lam: float, solver: str) -> dict:
         "solver": res.solver,
         "timings_s": dict(res.timings),
         "wall_s": wall,
+        "cpu_s": cpu,
         "n_flipped": res.n_flipped,
         "stereo_err": err,
         "rss_before_mb": base,
@@ -206,7 +212,7 @@ def main(argv=None) -> int:
                 print(
                     f"  λ={lam:g}: total {t['total']:.2f} s (prepare {t['prepare']:.2f}, assembly "
                     f"{t['assembly']:.2f}, factorization {t['factorization']:.2f}, solve "
-                    f"{t['solve']:.2f}) {r['solver']}, peak {r['peak_rss_mb']:.0f} MB, "
+                    f"{t['solve']:.2f}; CPU {r['cpu_s']:.2f} s) {r['solver']}, peak {r['peak_rss_mb']:.0f} MB, "
                     f"flips {r['n_flipped']}, stereo err {r['stereo_err']:.1e}"
                     + (f"; igl.harmonic {igl_row['igl_harmonic_s']:.2f} s" if igl_row else ""),
                     file=sys.stderr,
@@ -220,6 +226,7 @@ def main(argv=None) -> int:
         "factorization s",
         "solve s",
         "total s",
+        "CPU s",
         "peak RSS MB",
         "igl.harmonic s",
         "flips",
@@ -235,15 +242,43 @@ def main(argv=None) -> int:
             f"{r['lam']:g}",
             r["solver"],
             *(f"{t[k]:.3f}" for k in ("prepare", "assembly", "factorization", "solve", "total")),
+            f"{r['cpu_s']:.3f}",
             f"{r['peak_rss_mb']:.0f}",
             f"{r['igl']['igl_harmonic_s']:.2f}" if r.get("igl") and conformal else "–",
             str(r["n_flipped"]),
             f"{r['stereo_err']:.1e}" if conformal else "–",
         ]
         print("| " + " | ".join(cells) + " |")
+    for line in target_lines(rows):
+        print(line)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
     return 0
+
+
+#: issue 16's size targets for the default unfold (λ = 1), seconds after loading, by size
+TARGETS_S = {100_000: 0.4, 1_000_000: 6.0}
+
+
+def target_lines(rows: list[dict]) -> list[str]:
+    """The issue-16 targets against the λ = 1 rows measured at (about) their sizes (±15 %)."""
+    out = []
+    for size, limit in TARGETS_S.items():
+        near = [r for r in rows if r["lam"] == 1.0 and abs(r["n_vertices"] / size - 1) < 0.15]
+        if not near:
+            out.append(f"target {size:,} vertices <= {limit:g} s: not measured in this run")
+            continue
+        r = near[0]
+        t = r["timings_s"]
+        solver = t["factorization"] + t["solve"]
+        out.append(
+            f"target {size:,} vertices <= {limit:g} s after loading: {t['total']:.3f} s"
+            f" ({'met' if t['total'] <= limit else 'NOT met'}; CPU {r['cpu_s']:.3f} s) ="
+            f" prepare {t['prepare']:.3f} + assembly {t['assembly']:.3f} + solver"
+            f" {solver:.3f} (factorization {t['factorization']:.3f}, solve {t['solve']:.3f})"
+            f" + rest {t['total'] - t['prepare'] - t['assembly'] - solver:.3f}"
+        )
+    return out
 
 
 if __name__ == "__main__":

@@ -179,3 +179,18 @@ def test_help_has_a_worked_example(capsys):
     assert "examples:" in out and "cardiac-unfold la la.vtp -o la_unfold.vtp" in out
     for opt in ("--boundary", "--lambda", "--start", "--mv-near", "--flat", "--json", "--method", "--layout", "--pv", "--mv-plane"):
         assert opt in out
+
+
+@pytest.mark.parametrize("flag", ["--defects-below", "--fill-holes-below"])
+def test_defects_below_reports_small_holes_and_fills_nothing(la_file, tmp_path, flag):
+    # la's option only moves short holes from "holes" to "defects" (its old name said "fill");
+    # the output keeps exactly the input's triangles
+    path, m = la_file
+    out, js = tmp_path / "u.vtp", tmp_path / "u.json"
+    assert cli.main(["la", str(path), "-o", str(out), "--json", str(js)]) == 0
+    perims = sorted(h["perimeter_mm"] for h in json.loads(js.read_text())["holes"])
+    cut = 0.5 * (perims[0] + perims[1])
+    assert cli.main(["la", str(path), "-o", str(out), "--json", str(js), f"{flag}={cut}"]) == 0
+    d = json.loads(js.read_text())
+    assert d["n_defects"] == 1 and d["n_holes"] == len(perims) - 1
+    np.testing.assert_array_equal(read_mesh(out).F, m.F)
