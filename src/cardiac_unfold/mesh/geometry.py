@@ -58,6 +58,20 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return np.divide(N, ln, out=np.zeros_like(N), where=ln > 0)
 
 
+def _cotangents(e: tuple[np.ndarray, ...], twice_area: np.ndarray) -> np.ndarray:
+    """Corner cotangents from the edge vectors ``e_k`` opposite each corner and ``|a×b|``."""
+    cots = np.empty((twice_area.shape[0], 3), dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(3):
+            dot = np.einsum("ij,ij->i", e[(k + 1) % 3], e[(k + 2) % 3])
+            np.divide(-dot, twice_area, out=cots[:, k])
+    bad = ~(twice_area > 0)
+    if bad.any():  # 0/0 -> 0, ±x/0 -> ±1e8
+        cots[bad] = np.nan_to_num(cots[bad], nan=0.0, posinf=1e8, neginf=-1e8)
+    np.clip(cots, -1e8, 1e8, out=cots)
+    return cots
+
+
 def corner_cotangents(
     V: np.ndarray, F: np.ndarray, *, twice_area: np.ndarray | None = None
 ) -> np.ndarray:
@@ -68,7 +82,8 @@ def corner_cotangents(
     area at every corner, so one cross product per triangle serves all three: with the edge
     vectors ``e_k`` opposite corner k (``e0 = P2 − P1``, ``e1 = P0 − P2``, ``e2 = P1 − P0``) the
     corner k has ``a·b = −e_{k+1}·e_{k+2}``. ``twice_area``: ``|a×b|`` per triangle (the norms of
-    :func:`face_normals` with ``unit=False``) when already known, which saves the cross product.
+    :func:`face_normals` with ``unit=False``) when already known, which saves the cross product;
+    :func:`normals_and_cotangents` gives both from one gather of the corners.
     Degenerate triangles give large values clipped to ``±1e8`` so that a single sliver cannot
     poison a linear system with inf.
     """
@@ -80,16 +95,29 @@ def corner_cotangents(
         twice_area = np.abs(e[1][:, 0] * e[2][:, 1] - e[1][:, 1] * e[2][:, 0])
     else:
         twice_area = np.linalg.norm(_cross(e[1], e[2]), axis=1)
-    cots = np.empty(F.shape, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for k in range(3):
-            dot = np.einsum("ij,ij->i", e[(k + 1) % 3], e[(k + 2) % 3])
-            np.divide(-dot, twice_area, out=cots[:, k])
-    bad = ~(twice_area > 0)
-    if bad.any():  # 0/0 -> 0, ±x/0 -> ±1e8
-        cots[bad] = np.nan_to_num(cots[bad], nan=0.0, posinf=1e8, neginf=-1e8)
-    np.clip(cots, -1e8, 1e8, out=cots)
-    return cots
+    return _cotangents(e, twice_area)
+
+
+def normals_and_cotangents(
+    V: np.ndarray, F: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`face_normals` (``unit=False``), their norms (twice the areas, mm²) and
+    :func:`corner_cotangents` of a 3D mesh from one gather of the triangles' corners (the
+    same numbers as the two functions called apart, for about half the memory traffic).
+
+    Returns
+    -------
+    N : (m, 3) float64, mm², length twice the triangle area
+    twice_area : (m,) float64, mm²
+    cot : (m, 3) float64
+    """
+    P0, P1, P2 = corners(V, F)
+    e2 = P1 - P0  # the edges opposite corners 2, 1, 0 (as in corner_cotangents)
+    e1 = P0 - P2
+    e0 = P2 - P1
+    N = _cross(e2, -e1)  # (P1 − P0) × (P2 − P0), as face_normals
+    twice_area = np.linalg.norm(N, axis=1)
+    return N, twice_area, _cotangents((e0, e1, e2), twice_area)
 
 
 def edge_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:

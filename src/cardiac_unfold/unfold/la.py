@@ -295,17 +295,17 @@ def _check_point(p, what: str) -> np.ndarray | None:
 
 # ---------------------------------------------------------------------------------------------
 # the linear system
-def _directed_weights(V, F, lam: float, method: str, *, twice_area=None) -> tuple[np.ndarray, bool]:
+def _directed_weights(V, F, lam: float, method: str, *, cot=None) -> tuple[np.ndarray, bool]:
     """Per-triangle directed weights of the chosen method and whether the system is SPD.
 
     SPD systems (cotangent, uniform) get the symmetric half only (blocks 0–2, what
-    :func:`_assemble` reads with ``upper=True``). ``twice_area``: ``|N|`` of every triangle when
-    already known (saves the cotangents' cross product)."""
+    :func:`_assemble` reads with ``upper=True``). ``cot``: the corner cotangents of ``F`` when
+    already known (:func:`~cardiac_unfold.mesh.geometry.normals_and_cotangents`)."""
     if method == "tutte":
         return weights.uniform_weights(F)[: 3 * F.shape[0]], True
     if method == "mvc":
         return weights.mean_value_weights(V, F), False
-    cot = geometry.corner_cotangents(V, F, twice_area=twice_area)
+    cot = geometry.corner_cotangents(V, F) if cot is None else cot
     if method == "harmonic" or lam == 1.0:
         return weights.cotangent_weights(V, F, cot=cot, half=True), True
     rows, _ = weights.halfedge_pairs(F)
@@ -379,16 +379,16 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     return A, b, free
 
 
-def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str, twice_area=None):
+def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str, cot=None):
     """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds, Repair or None,
     signed 2D areas (m,) of ``uv`` on ``F``).
 
     ``method="harmonic"``: the fold-free harmonic map of :mod:`cardiac_unfold.unfold.harmonic`
     (the cotangent system, then the local fold repair; λ is applied afterwards by the caller).
-    ``twice_area``: ``|N|`` of every triangle of ``F`` when already known."""
+    ``cot``: the corner cotangents of ``F`` when already known."""
     t0 = time.perf_counter()
     n = V.shape[0]
-    w, spd = _directed_weights(V, F, lam, method, twice_area=twice_area)
+    w, spd = _directed_weights(V, F, lam, method, cot=cot)
     A, b, free = _assemble(n, F, w, fixed, fixed_uv, upper=spd)
     del w
     t1 = time.perf_counter()
@@ -721,8 +721,8 @@ def unfold_la(
     if "source_id" in pdata:  # ours will index *this* input; keep the caller's under another name
         pdata["input_source_id"] = pdata.pop("source_id")
     prepared = mesh.replace(point_data=pdata)
-    normals = geometry.face_normals(prepared.V, prepared.F, unit=False)  # |N| = 2 × area
-    twice_area = np.linalg.norm(normals, axis=1)
+    # |N| = 2 × area; the cotangents come from the same gather of the corners (for the weights)
+    normals, twice_area, cot = geometry.normals_and_cotangents(prepared.V, prepared.F)
     bh = _clean(prepared, twice_area)
     if bh is not None:  # nothing checks.repair would change: skip its (slower) passes
         n0 = prepared.n_vertices
@@ -732,8 +732,7 @@ def unfold_la(
         orient = topology.oriented_boundary(prepared.F, prepared.n_vertices) is None
         rep = checks.repair(prepared, keep_largest=keep_largest, orient=orient)
         out, actions = rep.mesh, rep.actions
-        normals = geometry.face_normals(out.V, out.F, unit=False)
-        twice_area = np.linalg.norm(normals, axis=1)
+        normals, twice_area, cot = geometry.normals_and_cotangents(out.V, out.F)
     if actions:
         warnings.warn(
             "repaired the mesh before unfolding: " + "; ".join(actions),
@@ -832,12 +831,13 @@ def unfold_la(
     centres, fans = _without_loop(centres_all, fans_all, loops, mv, n)
     Vf = np.concatenate([V, centres]) if centres.size else V
     Ff = np.concatenate([F, fans]) if fans.size else F
-    tw = twice_area
-    if fans.size:
-        tw = np.concatenate([tw, np.linalg.norm(geometry.face_normals(Vf, fans, unit=False), axis=1)])
+    if method in ("harmonic", "desbrun") and fans.size:
+        cot = np.concatenate([cot, geometry.corner_cotangents(Vf, fans)])
+    elif method not in ("harmonic", "desbrun"):
+        cot = None
     buv = boundary_positions(rim_parameter(V, rim), boundary)
     uvf, res, t_asm, repair, a2f = _solve_uv(
-        Vf, Ff, rim, buv, lam=lam, method=method, solver=solver, twice_area=tw
+        Vf, Ff, rim, buv, lam=lam, method=method, solver=solver, cot=cot
     )
     t_flow = 0.0
     flow = None
