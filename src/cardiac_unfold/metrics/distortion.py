@@ -16,7 +16,10 @@ Two families of measures, all vectorised over vertices and triangles:
     total areas match): a map that is a uniform scaling has ``area_ratio_normalised`` = 1;
   - ``conformal`` = σ1/σ2 (≥ 1; 1 = angles preserved) — scale-free;
   - ``sigma_max``, ``sigma_min`` = σ1, σ2 (the largest and smallest stretch of a direction);
-  - ``flipped``: the triangle's 2D orientation is against that of the majority of the map (a fold).
+  - ``flipped``: the triangle's 2D orientation is against that of the whole map (the sign of its
+    total signed area, which for a map of a disc with its rim drawn as a simple curve is the
+    rim's orientation); zero-area triangles are not counted. The one definition,
+    :func:`cardiac_unfold.mesh.geometry.flipped_faces`, also gives every unfold's ``n_flipped``.
 
 Summaries are weighted by 3D area (triangles) or by vertex area (one third of the incident
 triangles' area), so that a finely meshed region does not count more than a coarse one.
@@ -47,7 +50,7 @@ import numpy as np
 
 from cardiac_unfold.errors import MeshError
 from cardiac_unfold.mesh import geometry, topology
-from cardiac_unfold.mesh.core import Mesh, as_faces, as_vertices
+from cardiac_unfold.mesh.core import Mesh, as_faces, as_uv, as_vertices
 
 #: quantiles reported by :func:`summarize` (per cent)
 PERCENTILES = (5, 25, 50, 75, 95)
@@ -67,22 +70,6 @@ CELL_ARRAYS = {
     "distortion_face_sigma_min": "smallest singular value sigma2 (stretch, mm/mm)",
     "distortion_face_flipped": "1 where the triangle is folded (orientation against the map's)",
 }
-
-
-def _as_uv(uv, n: int) -> np.ndarray:
-    try:
-        uv = np.asarray(uv, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"uv is not numeric: {exc}; expected an (n, 2) array in mm") from exc
-    if uv.ndim != 2 or uv.shape != (n, 2):
-        raise MeshError(f"uv has shape {uv.shape}; expected ({n}, 2), one 2D point per vertex (mm)")
-    if not np.isfinite(uv).all():
-        bad = np.flatnonzero(~np.isfinite(uv).all(axis=1))
-        raise MeshError(
-            f"uv has {bad.size} vertices with NaN or inf (first: {bad[:5].tolist()}); every vertex"
-            " needs a finite 2D position"
-        )
-    return uv
 
 
 def triangle_jacobians(V: np.ndarray, F: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -367,7 +354,7 @@ def distortion(V, F, uv) -> Distortion:
     """
     V = as_vertices(V)
     F = as_faces(F, V.shape[0])
-    uv = _as_uv(uv, V.shape[0])
+    uv = as_uv(uv, V.shape[0])
     a3 = geometry.face_areas(V, F)
     a2 = geometry.face_areas(uv, F)  # signed, CCW positive
     tot2 = float(np.abs(a2).sum())
@@ -375,12 +362,9 @@ def distortion(V, F, uv) -> Distortion:
         raise MeshError("the map has zero total 2D area (all uv points collinear or equal)")
     J = triangle_jacobians(V, F, uv)
     s1, s2 = singular_values_2x2(J)
-    det = s1 * s2
-    # the majority orientation: the sign of the total signed area of the Jacobians (a map drawn
-    # for the view from inside is mirrored as a whole; that is not a fold)
-    sign = 1.0 if np.nansum(det * a3) >= 0 else -1.0
-    degenerate2 = np.abs(a2) <= 1e-14 * tot2 / max(F.shape[0], 1)
-    flipped = (det * sign < 0) & ~degenerate2 & np.isfinite(det)
+    # a fold is the one definition of geometry.flipped_faces (as every unfold's n_flipped): the
+    # 2D orientation against that of the whole map, zero-area triangles excepted
+    flipped = geometry.flipped_faces(uv, F, areas=a2)
     s2a = np.abs(s2)
     with np.errstate(divide="ignore", invalid="ignore"):
         conformal = np.where(s2a > 0, s1 / s2a, np.inf)

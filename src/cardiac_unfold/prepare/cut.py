@@ -49,7 +49,13 @@ from cardiac_unfold.anatomy import LASC_LABELS, OPENING_NAMES, OSTIUM_CODES
 from cardiac_unfold.errors import LandmarkError, MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh.checks import degenerate_faces, repair
 from cardiac_unfold.mesh.core import Mesh
-from cardiac_unfold.mesh.geometry import area_centroid, face_areas, face_normals, loop_centroid
+from cardiac_unfold.mesh.geometry import (
+    area_centroid,
+    face_areas,
+    face_normals,
+    loop_centroid,
+    polygon_signed_area,
+)
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.mesh.topology import (
     EdgeTopology,
@@ -67,6 +73,7 @@ from cardiac_unfold.prepare.landmarks import (  # re-exported: the public API st
     parse_named_plane,
     parse_named_point,
 )
+from cardiac_unfold.prepare.mitral import auto_mitral_plane  # no cycle: mitral needs landmarks only
 
 __all__ = [
     "LASC_LABELS",
@@ -359,8 +366,7 @@ def fill_hole(V: np.ndarray, loop: np.ndarray) -> np.ndarray:
     c = P.mean(axis=0)
     _, U = np.linalg.eigh((P - c).T @ (P - c))
     Q = np.stack([(P - c) @ U[:, 2], (P - c) @ U[:, 1]], axis=1)  # the loop's best-fit plane
-    area2 = np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])
-    if area2 < 0:
+    if polygon_signed_area(Q) < 0:
         Q[:, 1] = -Q[:, 1]
     idx = list(range(k))
     tris = []
@@ -749,8 +755,6 @@ def _separate(ctx: _Cutting) -> np.ndarray:
 
 def _cut_mv(ctx: _Cutting, vein_union: np.ndarray, *, mv_plane, mv_near, mv_fraction: float):
     """The MV cut (given plane or automatic); adds it first to the regions. Returns its plane."""
-    from cardiac_unfold.prepare.mitral import auto_mitral_plane
-
     base, topo, ph, A = ctx.base, ctx.topo, ctx.ph, ctx.A
     F = base.F
     regions = ctx.regions

@@ -87,6 +87,7 @@ from cardiac_unfold.anatomy import OSTIUM_CODES
 from cardiac_unfold.errors import MeshError, OptionError, TopologyError
 from cardiac_unfold.mesh import geometry, topology
 from cardiac_unfold.mesh.core import Mesh
+from cardiac_unfold.mesh.geometry import unit as _unit
 from cardiac_unfold.mesh.io import CardiacUnfoldWarning
 from cardiac_unfold.unfold.boundary import Hole, loop_centroid, ring_label
 from cardiac_unfold.unfold.la import LAUnfold
@@ -185,11 +186,6 @@ def fit_surface_to_grid(G: np.ndarray, u, v, shape: tuple[int, int]) -> BSplineS
 
 # ---------------------------------------------------------------------------------------------
 # contours
-def _unit(x) -> np.ndarray:
-    x = np.asarray(x, dtype=np.float64)
-    return x / np.linalg.norm(x)
-
-
 def _plane_contours(V, F, E, t, level: float):
     """Contours of the closed, consistently oriented surface ``(V, F)`` with the plane t = level.
 
@@ -980,7 +976,7 @@ def _unfold(mesh, direction, spacing_mm, curve_control_points, control_points, n
     n_fold0 = int(geometry.flipped_faces(xy, F2).sum())
     xy, n_moved = untangle(xy, F2, bnd)
     flipped = geometry.flipped_faces(xy, F2)
-    deg = np.abs(a2) <= 1e-14 * tot2 / max(F2.shape[0], 1)
+    deg = geometry.degenerate_faces_2d(xy, F2)
     n_flip, n_deg = int(flipped.sum()), int(deg.sum())
     if n_flip:
         warnings.warn(
