@@ -38,7 +38,7 @@ def _fold_after_solve(monkeypatch, n_push: int):
     real = la_mod._solve_uv
 
     def folded(V, F, fixed, fixed_uv, **kw):
-        uv, res, t, rep = real(V, F, fixed, fixed_uv, **kw)
+        uv, res, t, rep, _ = real(V, F, fixed, fixed_uv, **kw)  # _: the 2D areas before the push
         uv = uv.copy()
         bnd = np.zeros(V.shape[0], dtype=bool)
         bnd[topology.boundary_edges(F).ravel()] = True
@@ -57,7 +57,7 @@ def _fold_after_solve(monkeypatch, n_push: int):
             uv[v] = uv[w] + 0.6 * (uv[w] - uv[v])  # across w: its fan turns over there
             used[ring] = True
             k += 1
-        return uv, res, t, rep
+        return uv, res, t, rep, None  # None: areas unknown, la computes them from the pushed uv
 
     monkeypatch.setattr(la_mod, "_solve_uv", folded)
 
