@@ -17,6 +17,7 @@ from cardiac_unfold.errors import CardiacUnfoldError
 COMMANDS = (
     "info", "phantom", "prepare", "la", "lv", "locate", "metrics", "validate_shapes",
     "project_image", "gaps", "import_carto", "catheter", "import_ensite", "serve", "replay",
+    "batch", "group",
 )
 
 EPILOG = """\
@@ -31,6 +32,8 @@ examples:
   cardiac-unfold gaps la_unfold.vtp --json gaps.json --png gaps.png   # gaps in the PV rings
   cardiac-unfold import-carto Export_Study-1/ -o carto/   # CARTO 3 maps -> .vtp, points/traces -> CSV
   cardiac-unfold catheter la_unfold.vtp --positions carto/positions.csv -o tips.csv --png tips.png
+  cardiac-unfold batch manifest.csv -o cohort/ --jobs 2   # many cases: local processes or Dask
+  cardiac-unfold group cohort/ --array scar -o cohort_maps/   # cohort mean / SD / frequency maps
 
 All 3D coordinates are millimetres. Run 'cardiac-unfold CMD --help' for each command.
 """
@@ -43,7 +46,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: tuple[str, ...] | None = None) -> argparse.ArgumentParser:
+    """The full parser, or with ``only`` the parser of just those command modules.
+
+    Each command module imports the library it drives, so building every subparser costs the
+    imports of every command (phantoms, figures, the live server...). ``main`` builds only the
+    command that was asked for; ``--help`` without a command builds them all."""
     p = _Parser(
         prog="cardiac-unfold",
         description="Flatten cardiac chambers into 2D maps: LA unfold onto a square or disc "
@@ -53,15 +61,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"cardiac-unfold {__version__}")
     sub = p.add_subparsers(dest="command", metavar="CMD", parser_class=_Parser)
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else [c for c in COMMANDS if c in only]:
         mod = importlib.import_module(f"cardiac_unfold.cli.{name}")
         sp = mod.add_parser(sub)
         sp.set_defaults(_run=mod.run)
     return p
 
 
+def _requested_command(argv: list[str]) -> str | None:
+    """The command module named by the first word of ``argv`` that is not an option, if any."""
+    for word in argv:
+        if word.startswith("-"):
+            if word in ("-h", "--help", "--version"):
+                return None
+            continue
+        name = word.replace("-", "_")
+        return name if name in COMMANDS else None
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = _requested_command(argv)
+    parser = build_parser(only=(command,) if command else None)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()

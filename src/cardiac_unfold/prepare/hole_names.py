@@ -108,6 +108,11 @@ def _geometric(mesh, rim, holes, mirrored_frame: bool):
     from cardiac_unfold.prepare.auto import find_appendage
     from cardiac_unfold.prepare.naming import name_openings
 
+    idx = [i for i, h in enumerate(holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
+    if len(idx) < 3:
+        # name_openings needs three openings whatever the appendage: skip the appendage search
+        # (geodesic rings, ~35 s on a 200k-vertex surface) whose answer would be thrown away
+        return None
     # the names depend on the 3D surface only: one search per surface (a layout unfolds the same
     # mesh several times)
     key = (hashlib.sha1(np.ascontiguousarray(mesh.V).tobytes()).hexdigest(),
@@ -118,7 +123,6 @@ def _geometric(mesh, rim, holes, mirrored_frame: bool):
         return _GEOMETRIC_CACHE[key]
     if len(_GEOMETRIC_CACHE) > 8:
         _GEOMETRIC_CACHE.clear()
-    idx = [i for i, h in enumerate(holes) if h.perimeter_mm >= MIN_OPENING_PERIMETER_MM]
     C = np.array([holes[i].centroid_mm for i in idx], dtype=np.float64).reshape(-1, 3)
     # an appendage kept on the surface (a lobe, not a hole) tells left from right, and that every
     # hole is a vein
