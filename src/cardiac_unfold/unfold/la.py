@@ -5,18 +5,25 @@ discrete harmonic map with the rim fixed (cotangent weights and a local repair o
 negative weights cause, :mod:`cardiac_unfold.unfold.harmonic`; a harmonic map, not a conformal
 one, since the boundary is prescribed), λ = 0 the area-faithful map obtained from it by a
 density-equalizing flow in the square (:mod:`cardiac_unfold.unfold.area`), values between a
-measured monotone trade-off. ``method="desbrun"`` is the paper's method exactly, described next.
+measured monotone trade-off. ``method="desbrun"`` is the paper's λ-mix, described next.
 
 The LA surface, cut at the mitral valve (MV) and open at the pulmonary-vein ostia and the LAA, is
-mapped one-to-one onto a fixed convex 2D boundary by minimising
+mapped onto a fixed convex 2D boundary. Karim et al. (2014, eq. 7) state the map as the
+minimiser of
 
-.. math:: E = \\lambda E_A + (1 - \\lambda) E_\\chi
+.. math:: E = \\lambda E_A + (1 - \\lambda) E_\\chi,
 
-(Karim et al. 2014, eq. 7): ``E_A`` the Dirichlet energy with cotangent weights (the paper calls
-it conformal; with the rim fixed its minimiser is a harmonic map, not a conformal one),
-``E_χ`` Desbrun's authalic energy with χ-weights (Desbrun, Meyer & Alliez 2002). The MV rim is the
-fixed boundary, spread over the square or the circle by arc length; every other boundary loop is a
-hole, closed for the solve only by a fan to a virtual centre vertex and kept open in the output.
+``E_A`` the Dirichlet energy with cotangent weights (the paper calls it conformal; with the rim
+fixed its minimiser is a discrete harmonic map, not a conformal one) and ``E_χ`` Desbrun's
+authalic energy with χ-weights (Desbrun, Meyer & Alliez 2002). What ``method="desbrun"`` solves
+is the linear system below: at λ = 1 the gradient equation of ``E_A`` (its minimiser exactly), at
+λ = 0 Desbrun's χ system, and for 0 < λ < 1 a mix of the two systems *normalised row by row*,
+which is **not** the gradient of ``λ E_A + (1 − λ) E_χ``: a gradient would add the two raw
+systems with one global factor, while each vertex's equation here weighs the two terms by its
+own factors (see *Mixing*), so in general no energy is minimised; it keeps the end points, linear
+precision and λ's meaning across meshes. The MV rim is the fixed boundary, spread over the
+square or the circle by arc length; every other boundary loop is a hole, closed for the solve
+only by a fan to a virtual centre vertex and kept open in the output.
 
 Design choices (each also stated where it is implemented)
 --------------------------------------------------------
@@ -28,8 +35,11 @@ Design choices (each also stated where it is implemented)
 
   Any per-row factor keeps linear precision (each weight set has it row by row), uniform scaling
   of the mesh only scales ``uv``, and λ weighs the two terms alike in dense and coarse regions of
-  one mesh and across meshes. For λ = 1 the raw cotangent system is solved (the same solution,
-  symmetric positive definite: Cholesky); for λ = 0 the normalised χ system.
+  one mesh and across meshes. The price: for 0 < λ < 1 the rows are no longer the gradient of
+  ``λ E_A + (1 − λ) E_χ`` (the factors differ from row to row), so the result is not that
+  energy's minimiser. For λ = 1 the raw cotangent system is solved (the same solution,
+  symmetric positive definite: Cholesky); for λ = 0 the normalised χ system (row scaling does
+  not change its solution).
 * **Authalic angles**: the χ-weight of edge (i, j) uses the two angles at the neighbour ``x_j``
   (see :func:`~cardiac_unfold.unfold.weights.authalic_weights`), the choice for which
   ``Σ_j χ_ij (x_j − x_i)`` is the gradient of the angle sum at ``x_i`` and which reproduces flat
@@ -45,9 +55,12 @@ Design choices (each also stated where it is implemented)
   reflection in the line through the start and the domain centre ((u, v) → (v, u) on the square,
   (u, v) → (u, −v) on the disc). ``n_flipped`` counts triangles whose 2D orientation is opposite
   to the one the boundary's direction imposes (folds), whatever the view.
-* **Holes** below ``fill_holes_below_mm`` (perimeter) are small *defects*: filled for the solve
-  like every hole, reported under ``defects`` rather than ``holes``, and, like every hole, left
-  open in the output, whose cells are always the real surface triangles.
+* **Holes** below ``defects_below_mm`` (perimeter) are small *defects*: closed by a fan for the
+  solve like every hole, reported under ``defects`` rather than ``holes``, and, like every hole,
+  left open in the output, whose cells are always the real surface triangles. Nothing is filled
+  in the surface: that is :func:`cardiac_unfold.prepare.open_la` (``prepare
+  --fill-holes-below``). The keyword was called ``fill_holes_below_mm`` before, a name that said
+  the opposite; it is still accepted, with a ``DeprecationWarning``.
 * **Scale**: ``uv`` is multiplied by ``scale`` (mm per unit of the normalised domain) chosen so
   that the total 2D area of the real triangles (absolute values) equals their total 3D area.
 
@@ -134,7 +147,7 @@ class LAUnfold:
     holes : tuple of Hole
         The other boundary loops (PV ostia, LAA, defects), longest first.
     defects : tuple of Hole
-        Holes with perimeter below ``fill_holes_below_mm`` (reported apart, still open).
+        Holes with perimeter below ``defects_below_mm`` (reported apart, still open).
     n_flipped : int
         Real triangles with 2D orientation against the map's (a fold).
     n_degenerate : int
@@ -282,17 +295,21 @@ def _check_point(p, what: str) -> np.ndarray | None:
 
 # ---------------------------------------------------------------------------------------------
 # the linear system
-def _directed_weights(V, F, lam: float, method: str) -> tuple[np.ndarray, bool]:
-    """Per-triangle directed weights of the chosen method and whether the system is SPD."""
+def _directed_weights(V, F, lam: float, method: str, *, cot=None) -> tuple[np.ndarray, bool]:
+    """Per-triangle directed weights of the chosen method and whether the system is SPD.
+
+    SPD systems (cotangent, uniform) get the symmetric half only (blocks 0–2, what
+    :func:`_assemble` reads with ``upper=True``). ``cot``: the corner cotangents of ``F`` when
+    already known (:func:`~cardiac_unfold.mesh.geometry.normals_and_cotangents`)."""
     if method == "tutte":
-        return weights.uniform_weights(F), True
+        return weights.uniform_weights(F)[: 3 * F.shape[0]], True
     if method == "mvc":
         return weights.mean_value_weights(V, F), False
-    if lam == 1.0:
-        return weights.cotangent_weights(V, F), True
+    cot = geometry.corner_cotangents(V, F) if cot is None else cot
+    if method == "harmonic" or lam == 1.0:
+        return weights.cotangent_weights(V, F, cot=cot, half=True), True
     rows, _ = weights.halfedge_pairs(F)
     n = V.shape[0]
-    cot = geometry.corner_cotangents(V, F)
     wx = weights.authalic_weights(V, F, cot=cot)
     sx = np.bincount(rows, np.abs(wx), minlength=n)
     w = (1.0 - lam) * wx / np.where(sx > 0, sx, 1.0)[rows]
@@ -311,9 +328,9 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     the triangles gives every entry's row and column, the diagonal is a ``bincount`` whose tail
     (the fixed rows) is dropped, and one COO→CSR conversion sums the two triangles of each edge.
     ``upper``: ``w`` is symmetric (``w_ij = w_ji`` within each triangle); only one entry per
-    triangle edge is used (blocks 0–2, stored at (min, max)) and only the upper triangle with the
-    diagonal is stored (what a Cholesky factorization reads; half the assembly). Returns ``A``
-    (CSR), ``b`` (n_free, 2) and the free vertices.
+    triangle edge is used (blocks 0–2, stored at (min, max); ``w`` may hold just those ``3m``)
+    and only the upper triangle with the diagonal is stored (what a Cholesky factorization
+    reads; half the assembly). Returns ``A`` (CSR), ``b`` (n_free, 2) and the free vertices.
     """
     idx = np.int32 if 6 * F.shape[0] + n < 2**31 - 1 else np.int64  # int32: half the traffic
     m = F.shape[0]
@@ -362,29 +379,35 @@ def _assemble(n: int, F, w, fixed, fixed_uv, *, upper: bool = False):
     return A, b, free
 
 
-def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str):
-    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds, Repair or None).
+def _solve_uv(V, F, fixed, fixed_uv, *, lam: float, method: str, solver: str, cot=None):
+    """Assemble and solve; returns (uv (n, 2), SparseSolve, assembly seconds, Repair or None,
+    signed 2D areas (m,) of ``uv`` on ``F``).
 
     ``method="harmonic"``: the fold-free harmonic map of :mod:`cardiac_unfold.unfold.harmonic`
-    (λ is applied afterwards by the caller)."""
+    (the cotangent system, then the local fold repair; λ is applied afterwards by the caller).
+    ``cot``: the corner cotangents of ``F`` when already known."""
     t0 = time.perf_counter()
     n = V.shape[0]
-    if method == "harmonic":
-        L, _ = harmonic.intrinsic_laplacian(V, F)
-        t1 = time.perf_counter()
-        uv, res = harmonic.solve_fixed(L, fixed, fixed_uv, symmetric=True, solver=solver)
-        rep = harmonic.repair_folds(V, F, uv, fixed)
-        return rep.uv, res, t1 - t0, rep
-    w, spd = _directed_weights(V, F, lam, method)
+    w, spd = _directed_weights(V, F, lam, method, cot=cot)
     A, b, free = _assemble(n, F, w, fixed, fixed_uv, upper=spd)
+    del w
     t1 = time.perf_counter()
     uv = np.empty((n, 2))
     uv[fixed] = fixed_uv
     if free.size == 0:
-        return uv, solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0), t1 - t0, None
-    res = solvers.solve(A, b, symmetric=spd, solver=solver, storage="upper" if spd else "full")
-    uv[free] = res.X
-    return uv, res, t1 - t0, None
+        res = solvers.SparseSolve(np.empty((0, 2)), "none", 0.0, 0.0, 0.0)
+    else:
+        res = solvers.solve(A, b, symmetric=spd, solver=solver, storage="upper" if spd else "full")
+        uv[free] = res.X
+    del A
+    a2 = geometry.face_areas(uv, F)
+    rep = None
+    if method == "harmonic":
+        rep = harmonic.repair_folds(V, F, uv, fixed, areas=a2)
+        if rep.n_folded_before:
+            uv = rep.uv
+            a2 = geometry.face_areas(uv, F)
+    return uv, res, t1 - t0, rep, a2
 
 
 def parameterize(
@@ -481,7 +504,7 @@ def parameterize(
             f"{int((~used).sum())} vertices are not used by any triangle; drop them first"
             " (cardiac_unfold.mesh.checks.repair)"
         )
-    uv, _, _, _ = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)
+    uv = _solve_uv(V, F, bv.astype(np.int64), buv, lam=lam, method=method, solver=solver)[0]
     return uv
 
 
@@ -522,23 +545,36 @@ def _clean(mesh: Mesh, twice_area: np.ndarray) -> np.ndarray | None:
     bh = topology.oriented_boundary(F, n)
     if bh is None:
         return None
-    return bh if int(topology.connected_face_components(F, n).max()) == 0 else None
+    return bh if topology.is_connected(F, n) else None
 
 
-def _capped_orientation(V, F, N, loops: list[np.ndarray], area: float) -> str:
+def _capped_orientation(V, F, N, centres, fans, area: float) -> str:
     """``"outward"``, ``"inward"`` or ``"flat"``: sign of the volume inside the surface once every
-    loop is capped by a fan (``N``: the unnormalised face normals of ``F``, reused)."""
+    loop is capped by a fan (``N``: the unnormalised face normals of ``F``, reused; ``centres``,
+    ``fans``: :func:`hole_fans` of every boundary loop)."""
     o = V.mean(axis=0)
-    vol = float(np.einsum("ij,ij->i", V[F[:, 0]] - o, N).sum())
-    C, fans = hole_fans(V, loops)
-    if fans.size:
-        W = np.concatenate([V, C]) - o
-        a, b, c = W[fans[:, 0]], W[fans[:, 1]], W[fans[:, 2]]
-        vol += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum())
+    # Σ (a − o)·N = Σ a·N − o·Σ N: one gather of the first corners, no (m, 3) temporaries
+    vol = float(np.einsum("ij,ij->", np.take(V, F[:, 0], axis=0), N) - o @ N.sum(axis=0))
+    if fans.size:  # fan (loop[i+1], loop[i], centre): two surface vertices and a centre
+        a, b = V[fans[:, 0]] - o, V[fans[:, 1]] - o
+        c = centres[fans[:, 2] - V.shape[0]] - o
+        vol += float(np.einsum("ij,ij->", a, np.cross(b, c)))
     vol /= 6.0
     if abs(vol) <= 1e-6 * area**1.5:
         return "flat"
     return "outward" if vol > 0 else "inward"
+
+
+def _without_loop(centres, fans, loops, k: int, n: int):
+    """:func:`hole_fans` of ``loops`` without loop ``k``'s centre and fan (the others' centres
+    renumbered ``n, n + 1, ...``): the same arrays ``hole_fans`` gives for the other loops."""
+    if not loops:
+        return centres, fans
+    sizes = np.array([lp.size for lp in loops])
+    start = int(sizes[:k].sum())
+    fans = np.delete(fans, np.s_[start : start + int(sizes[k])], axis=0)
+    fans[:, 2] -= fans[:, 2] > n + k  # centres after loop k move down by one
+    return np.delete(centres, k, axis=0), fans
 
 
 def unfold_la(
@@ -549,10 +585,11 @@ def unfold_la(
     method: str = "harmonic",
     start_xyz=None,
     mv_near_xyz=None,
-    fill_holes_below_mm: float | None = None,
+    defects_below_mm: float | None = None,
     view: str = "epi",
     keep_largest: bool = False,
     solver: str = "auto",
+    fill_holes_below_mm: float | None = None,
 ) -> LAUnfold:
     """Flatten an LA surface opened at the mitral valve onto a square or a disc.
 
@@ -571,8 +608,10 @@ def unfold_la(
         map (:mod:`cardiac_unfold.unfold.harmonic`), 0 = the area-faithful map (every triangle
         keeps its share of the area, :mod:`cardiac_unfold.unfold.area`), in between the
         harmonic map moved by the area flow towards target areas ``A3^(1−λ) · A2^λ`` (a measured
-        monotone trade-off, ``docs/la_unfold.md``). ``method="desbrun"``: Karim et al.'s eq. 7,
-        the weight of the Dirichlet term (1 − lam weighs Desbrun's χ term; λ changes little).
+        monotone trade-off, ``docs/la_unfold.md``). ``method="desbrun"``: the weight of the
+        Dirichlet term in Karim et al.'s eq. 7 (1 − lam weighs Desbrun's χ term; the two systems
+        are mixed row by row after normalisation, not as the gradient of that energy; see the
+        module notes; λ changes little).
     method : {"harmonic", "desbrun", "mvc", "tutte"}
         ``"harmonic"`` (default): intrinsic-Delaunay cotangent weights plus a local repair, no
         folds on the real atria (:mod:`cardiac_unfold.unfold.harmonic`), and λ as above;
@@ -585,9 +624,11 @@ def unfold_la(
         :func:`cardiac_unfold.unfold.boundary.default_start`.
     mv_near_xyz : (3,) float, mm, optional
         A point near the MV rim: the boundary loop with the vertex nearest to it is the rim.
-    fill_holes_below_mm : float, mm, optional
-        Holes whose perimeter is below this are small defects: filled for the solve like every
-        hole but reported in ``defects`` instead of ``holes``. They stay open in the output.
+    defects_below_mm : float, mm, optional
+        Holes whose perimeter is below this are small defects: reported in ``defects`` instead
+        of ``holes`` (closed by a fan for the solve like every hole, open in the output). Nothing
+        is filled: to fill small holes in the surface use :func:`cardiac_unfold.prepare.open_la`
+        (``cardiac-unfold prepare --fill-holes-below``).
     view : {"epi", "endo"}
         ``"epi"``: the map as seen from outside the atrium; ``"endo"``: from inside (mirrored
         about the line through the start and the domain centre, so the start stays in place).
@@ -595,6 +636,8 @@ def unfold_la(
         Keep only the largest connected component instead of failing on several.
     solver : {"auto", "pardiso", "superlu"}
         Sparse direct solver (:mod:`cardiac_unfold.unfold.solvers`).
+    fill_holes_below_mm : float, mm, optional
+        Deprecated name of ``defects_below_mm`` (it never filled anything); warns.
 
     Returns
     -------
@@ -649,10 +692,28 @@ def unfold_la(
     start_xyz = _check_point(start_xyz, "the start point")
     mv_near_xyz = _check_point(mv_near_xyz, "the MV point")
     if fill_holes_below_mm is not None:
-        fill_holes_below_mm = float(fill_holes_below_mm)
-        if not (fill_holes_below_mm >= 0 and np.isfinite(fill_holes_below_mm)):
+        if defects_below_mm is not None:
             raise OptionError(
-                f"fill-holes-below {fill_holes_below_mm:g} mm must be a finite length >= 0"
+                "give defects_below_mm only (fill_holes_below_mm is its deprecated name)"
+            )
+        warnings.warn(
+            "unfold_la(fill_holes_below_mm=...) is deprecated: it never filled holes, it only"
+            " reports the small ones as defects; use defects_below_mm=... (to fill small holes"
+            " use cardiac_unfold.prepare.open_la / prepare --fill-holes-below)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        defects_below_mm = fill_holes_below_mm
+    if defects_below_mm is not None:
+        try:
+            defects_below_mm = float(defects_below_mm)
+        except (TypeError, ValueError) as exc:
+            raise OptionError(
+                f"defects-below {defects_below_mm!r} is not a number; expected a length in mm"
+            ) from exc
+        if not (defects_below_mm >= 0 and np.isfinite(defects_below_mm)):
+            raise OptionError(
+                f"defects-below {defects_below_mm:g} mm must be a finite length >= 0"
             )
 
     # --- prepare: repairs, loops, topology ------------------------------------------------------
@@ -660,8 +721,8 @@ def unfold_la(
     if "source_id" in pdata:  # ours will index *this* input; keep the caller's under another name
         pdata["input_source_id"] = pdata.pop("source_id")
     prepared = mesh.replace(point_data=pdata)
-    normals = geometry.face_normals(prepared.V, prepared.F, unit=False)  # |N| = 2 × area
-    twice_area = np.linalg.norm(normals, axis=1)
+    # |N| = 2 × area; the cotangents come from the same gather of the corners (for the weights)
+    normals, twice_area, cot = geometry.normals_and_cotangents(prepared.V, prepared.F)
     bh = _clean(prepared, twice_area)
     if bh is not None:  # nothing checks.repair would change: skip its (slower) passes
         n0 = prepared.n_vertices
@@ -671,8 +732,7 @@ def unfold_la(
         orient = topology.oriented_boundary(prepared.F, prepared.n_vertices) is None
         rep = checks.repair(prepared, keep_largest=keep_largest, orient=orient)
         out, actions = rep.mesh, rep.actions
-        normals = geometry.face_normals(out.V, out.F, unit=False)
-        twice_area = np.linalg.norm(normals, axis=1)
+        normals, twice_area, cot = geometry.normals_and_cotangents(out.V, out.F)
     if actions:
         warnings.warn(
             "repaired the mesh before unfolding: " + "; ".join(actions),
@@ -740,8 +800,8 @@ def unfold_la(
         s = default_start(V, F, rim, areas=areas3)
     rim = np.roll(rim, -s)
     others = [i for i in range(len(loops)) if i != mv]
-    hole_loops = [loops[i] for i in others]
-    orientation = _capped_orientation(V, F, normals, loops, tot3)
+    centres_all, fans_all = hole_fans(V, loops)  # every loop capped: the orientation test
+    orientation = _capped_orientation(V, F, normals, centres_all, fans_all, tot3)
 
     records = []
     plab = out.point_data.get("autolabels")
@@ -758,19 +818,27 @@ def unfold_la(
             )
         )
     records.sort(key=lambda h: -h.perimeter_mm)
-    if fill_holes_below_mm is None:
+    if defects_below_mm is None:
         holes, defects = tuple(records), ()
     else:
-        holes = tuple(h for h in records if h.perimeter_mm >= fill_holes_below_mm)
-        defects = tuple(h for h in records if h.perimeter_mm < fill_holes_below_mm)
+        holes = tuple(h for h in records if h.perimeter_mm >= defects_below_mm)
+        defects = tuple(h for h in records if h.perimeter_mm < defects_below_mm)
     t_prep = time.perf_counter()
 
     # --- solve on the temporarily filled disc ---------------------------------------------------
-    centres, fans = hole_fans(V, hole_loops)
+    # the holes' fans are those of the capped surface without the rim's (hole_fans numbers the
+    # centres in loop order, so the rim's centre and fan are dropped and the others renumbered)
+    centres, fans = _without_loop(centres_all, fans_all, loops, mv, n)
     Vf = np.concatenate([V, centres]) if centres.size else V
     Ff = np.concatenate([F, fans]) if fans.size else F
+    if method in ("harmonic", "desbrun") and fans.size:
+        cot = np.concatenate([cot, geometry.corner_cotangents(Vf, fans)])
+    elif method not in ("harmonic", "desbrun"):
+        cot = None
     buv = boundary_positions(rim_parameter(V, rim), boundary)
-    uvf, res, t_asm, repair = _solve_uv(Vf, Ff, rim, buv, lam=lam, method=method, solver=solver)
+    uvf, res, t_asm, repair, a2f = _solve_uv(
+        Vf, Ff, rim, buv, lam=lam, method=method, solver=solver, cot=cot
+    )
     t_flow = 0.0
     flow = None
     if method == "harmonic" and lam < 1.0:
@@ -781,11 +849,13 @@ def unfold_la(
             uvf, Ff, target, boundary=boundary, lam=lam, fixed=rim, V=Vf, n_counted=F.shape[0]
         )
         uvf = flow.uv
+        a2f = None
         t_flow = time.perf_counter() - t0
     uv = uvf[:n]
 
     # --- scale, flips, view ---------------------------------------------------------------------
-    a2 = geometry.face_areas(uv, F)
+    # the real triangles come first in Ff and use only real vertices: their areas are a2f[:m]
+    a2 = a2f[: F.shape[0]] if a2f is not None else geometry.face_areas(uv, F)
     tot2 = float(np.abs(a2).sum())
     scale = float(np.sqrt(tot3 / tot2)) if tot2 > 0 else 1.0
     n_deg = int(geometry.degenerate_faces_2d(uv, F, areas=a2).sum())

@@ -86,12 +86,18 @@ def pardiso_available() -> bool:
     return True
 
 
+def _fro(M: np.ndarray) -> float:
+    """Frobenius norm by an element-wise sum: no BLAS call (``np.linalg.norm`` of an (n, 2) array
+    is a BLAS dot, whose threads spin for milliseconds on a busy machine: 7 ms at 100k rows)."""
+    return float(np.sqrt(np.einsum("ij,ij->", M, M)))
+
+
 def _residual(A: sp.csr_matrix, X: np.ndarray, B: np.ndarray, upper: bool) -> float:
-    nb = float(np.linalg.norm(B))
+    nb = _fro(B)
     AX = A @ X
     if upper:  # A holds the upper triangle of a symmetric matrix
         AX += A.T @ X - A.diagonal()[:, None] * X
-    r = float(np.linalg.norm(AX - B))
+    r = _fro(AX - B)
     return r / nb if nb > 0 else r
 
 
@@ -174,7 +180,10 @@ def solve(
     MissingDependencyError
         ``solver="pardiso"`` without pypardiso installed (extra ``fast``).
     TopologyError
-        The system is singular (e.g. a part of the mesh not connected to any fixed vertex).
+        No setting solved the system: a factorization found it exactly singular (e.g. a part of
+        the mesh not connected to any fixed vertex), or every solution left a relative residual
+        above :data:`RESIDUAL_TOL` (numerically singular or too ill-conditioned, e.g. slivers
+        whose cotangent weights are 1e8); the message says which, with the residual reached.
     """
     if solver not in SOLVERS:
         raise OptionError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
@@ -197,6 +206,7 @@ def solve(
     attempts += [("superlu", True), ("superlu", False)]
     fact = slv = 0.0
     last_exc = None
+    best = np.inf  # smallest residual any attempt reached
     for kind, flag in attempts:
         if full is None and not (kind == "pardiso" and flag == "cholesky"):
             full = _full_from_upper(A)
@@ -220,7 +230,15 @@ def solve(
         res = _residual(A, X, B2, upper) if np.isfinite(X).all() else np.inf
         if res <= RESIDUAL_TOL:
             return SparseSolve(X[:, 0] if one else X, name, fact, slv, res)
+        best = min(best, res)
         last_exc = None
+    if np.isfinite(best):  # solutions were found, none accurate: ill-conditioned, not singular
+        raise TopologyError(
+            "the linear system of the parameterization is too ill-conditioned to solve"
+            f" accurately: the best relative residual reached is {best:.1e} (> {RESIDUAL_TOL:g});"
+            " the mesh probably has near-degenerate (sliver) triangles or a part barely attached"
+            " to the rest; run cardiac-unfold info on the mesh and repair it"
+        )
     detail = f" ({last_exc})" if last_exc is not None else ""
     raise TopologyError(
         f"the linear system of the parameterization is singular{detail}: some part of the mesh is"
