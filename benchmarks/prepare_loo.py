@@ -8,7 +8,17 @@ leaving each case out, the bound a rule "max of the others × 1.1" (or "min × 0
 and whether the left-out case passes the shipped bound. Prints a Markdown table for
 docs/prepare.md.
 
-    .venv/bin/python benchmarks/prepare_loo.py
+Second part, the ring rule of zero-click (``OstiumFinder(flare_slope=...)`` and
+``auto.MAX_TUBE_SLOPE``): on every LA phantom variant and every labelled real atrium (b002 mesh,
+b002 label volume, Nuñez), the protrusion rings for each pair of values on a grid; per case the
+openings missed (no ring within 5 mm of a constructed ostium / label-border centre) and the extra
+rings (near no opening). Leaving each case out: the values with the fewest misses + extras on
+the others, whether the shipped pair is among them, and the left-out case at the shipped pair
+(the shipped flare threshold is the middle of the best range, the tube threshold the middle of
+the gap between the real veins' slopes and the caps' — first table).
+
+    .venv/bin/python benchmarks/prepare_loo.py            # both parts (~15 min on a quiet box)
+    .venv/bin/python benchmarks/prepare_loo.py --rings    # the ring rule only
 """
 
 from __future__ import annotations
@@ -19,10 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from cardiac_unfold import phantoms
+from cardiac_unfold.anatomy import LASC_LABELS
 from cardiac_unfold.mesh import read_mesh
 from cardiac_unfold.mesh.geometry import face_areas, surface_area
 from cardiac_unfold.prepare import gate
-from cardiac_unfold.prepare.auto import MAX_TUBE_SLOPE, _min_slope, find_openings
+from cardiac_unfold.prepare.auto import MAX_TUBE_SLOPE, _min_slope, find_openings, protrusion_rings
 from cardiac_unfold.prepare.cut import Plane, open_la
 from cardiac_unfold.prepare.mitral import read_mitral_plane
 
@@ -73,7 +84,100 @@ def measure(name, mesh, kw, mirrored):
             "loops": len(op.info)}
 
 
+FLARE_SLOPES = (0.55, 0.65, 0.75, 0.85)
+TUBE_SLOPES = (0.4, 0.5, 0.6)
+#: the finder's tube_slope (s must have dropped below it before a flare counts) follows the
+#: flare threshold, capped at its former value 0.75 (tube_slope <= flare_slope is required)
+TUBE_SLOPE_CAP = 0.75
+
+
+def label_openings(mesh) -> dict:
+    """Name → centre of the label border of each labelled vein / LAA (mm)."""
+    lab = np.rint(mesh.point_data["autolabels"]).astype(int)
+    out = {}
+    for nm in ("LSPV", "LIPV", "RSPV", "RIPV", "LAA"):
+        L = LASC_LABELS[nm]
+        b = np.unique(mesh.F[(lab[mesh.F] == L).any(axis=1) & (lab[mesh.F] != L).any(axis=1)])
+        if b.size:
+            out[nm] = mesh.V[b].mean(axis=0)
+    return out
+
+
+def ring_cases():
+    """(name, closed mesh without labels, name → true opening centre in mm)."""
+    for v in phantoms.LA_VARIANTS:
+        ph = phantoms.la(closed=True, edge_mm=1.5, variant=v)
+        truth = {k: o.center for k, o in ph.ostia.items()}
+        if v.common_left_trunk:  # both left veins leave through the trunk's one ostium
+            truth.pop("LIPV")
+            truth["LCPV"] = truth.pop("LSPV")
+        yield f"phantom {v.name}", ph.mesh.replace(point_data={}), truth
+    if not D.exists():
+        return
+    from cardiac_unfold.prepare.volume import surface_from_labels
+
+    for name, mesh in (("b002 mesh", read_mesh(B002 / "gt_noclip_mesh.vtp")),
+                       ("b002 volume", surface_from_labels(B002 / "gt_noclip.mhd")),
+                       ("Nuñez", read_mesh(D / "la_pvi_gap_nunez/data/output_example/"
+                                            "mesh_autolabels.vtp"))):
+        yield name, mesh.replace(point_data={}), label_openings(mesh)
+
+
+def score_rings(mesh, truth, flare, tube) -> dict:
+    from cardiac_unfold.prepare.ostia import OstiumFinder
+
+    finder = OstiumFinder(mesh, flare_slope=flare, tube_slope=min(TUBE_SLOPE_CAP, flare))
+    _, rings, _, _ = protrusion_rings(mesh, finder, max_tube_slope=tube)
+    C = np.array([r.centroid for r in rings]).reshape(-1, 3)
+    err, used = {}, set()
+    for nm, c in truth.items():
+        d = np.linalg.norm(C - c, axis=1) if len(C) else np.array([np.inf])
+        j = int(np.argmin(d))
+        err[nm] = float(d[j])
+        if d[j] < 5.0:
+            used.add(j)
+    return {"miss": sum(e >= 5.0 for e in err.values()), "extra": len(rings) - len(used),
+            "mean": float(np.mean([min(e, 30.0) for e in err.values()])), "err": err}
+
+
+def ring_rule_loo() -> None:
+    grid = [(f, t) for f in FLARE_SLOPES for t in TUBE_SLOPES]
+    table = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name, mesh, truth in ring_cases():
+            table[name] = {g: score_rings(mesh, truth, *g) for g in grid}
+    names = list(table)
+    from cardiac_unfold.prepare.ostia import FLARE_SLOPE
+
+    shipped = (FLARE_SLOPE, MAX_TUBE_SLOPE)
+    print("| left out | best on the others: flare_slope | MAX_TUBE_SLOPE | shipped among them |"
+          " left-out case at the shipped values: missed | extra | largest distance (mm) |")
+    print("|---|---|---|---|---|---|---|")
+    for c in names:
+        cost = {g: sum(table[o][g]["miss"] + table[o][g]["extra"] for o in names if o != c)
+                for g in grid}
+        best = [g for g in grid if cost[g] == min(cost.values())]
+        fl = sorted({g[0] for g in best})
+        ts = sorted({g[1] for g in best})
+        r = table[c][shipped]
+        print(f"| {c} | {fl[0]:.2f}–{fl[-1]:.2f} | {ts[0]:.1f}–{ts[-1]:.1f} |"
+              f" {'yes' if shipped in best else 'NO'} | {r['miss']} | {r['extra']} |"
+              f" {max(r['err'].values()):.1f} |")
+    print()
+    print("| case | " + " | ".join(f"{f:.2f}/{t:.1f}" for f, t in grid) + " |")
+    print("|---|" + "---|" * len(grid))
+    for c in names:
+        print(f"| {c} | " + " | ".join(f"{table[c][g]['miss']}+{table[c][g]['extra']}"
+                                       for g in grid) + " |")
+
+
 def main() -> None:
+    import sys
+
+    if "--rings" in sys.argv[1:]:
+        ring_rule_loo()
+        return
     rows = [measure(*c) for c in cases()]
     print("| case | loops | largest ostium (mm) | kept area | worst accepted slope | gate |")
     print("|---|---|---|---|---|---|")
@@ -92,6 +196,8 @@ def main() -> None:
         ok = (r["max_ostium_mm"] <= gate.MAX_OSTIUM_PERIMETER_MM and r["kept"] >= gate.MIN_KEPT_FRACTION
               and (np.isnan(r["max_slope"]) or r["max_slope"] <= MAX_TUBE_SLOPE))
         print(f"| {r['case']} | {b_per:.0f} | {b_kept:.2f} | {'yes' if ok else 'NO'} |")
+    print()
+    ring_rule_loo()
 
 
 if __name__ == "__main__":

@@ -55,19 +55,39 @@ def test_zero_click_opening_passes_the_gate_and_unfolds(name):
     assert set(op.mesh.point_data["ostium"][res.rim].tolist()) == {1}
 
 
-def test_common_left_trunk_is_one_opening():
+def _trunk_truth(ph, M=None, t=None):
+    """Name → true ostium centre of the common-trunk variant (LSPV and LIPV leave through the
+    trunk's one ostium, named LCPV), moved by x → M x + t."""
+    M = np.eye(3) if M is None else M
+    t = np.zeros(3) if t is None else t
+    C = {n: o.center @ M.T + t for n, o in ph.ostia.items() if n not in ("LSPV", "LIPV")}
+    C["LCPV"] = ph.ostia["LSPV"].center @ M.T + t
+    return C
+
+
+def test_common_left_trunk_is_one_opening_and_every_name_is_right():
     ph, mesh = _build(VARIANTS["common left trunk"])
     z = find_openings(mesh, mv_plane=Plane(ph.mv.center, ph.mv.normal))
-    trunk = ph.ostia["LSPV"].center  # LSPV and LIPV leave through the same trunk ostium
-    near = [o for o in z.openings if np.linalg.norm(o.ring.centroid - trunk) < 5.0]
+    truth = _trunk_truth(ph)
+    near = [o for o in z.openings if np.linalg.norm(o.ring.centroid - truth["LCPV"]) < 5.0]
     assert len(near) == 1  # one ring at the trunk, not one per branch
-    for nm in ("RSPV", "RIPV"):
-        assert min(np.linalg.norm(o.ring.centroid - ph.ostia[nm].center) for o in z.openings) < 5.0
+    got = {o.name: o.ring.centroid for o in z.openings}
+    assert sorted(got) == sorted(truth), (sorted(got), z.rejected)
+    for nm, c in truth.items():  # the appendage too (found since the flare rule was re-chosen)
+        assert np.linalg.norm(got[nm] - c) < 5.0, nm
+    # and it opens, passes the gate and unfolds with the trunk standing for both left veins
+    op = open_la(mesh, auto=True, mv_plane=Plane(ph.mv.center, ph.mv.normal))
+    assert set(op.loops) == {"MV", "LCPV", "RSPV", "RIPV", "LAA"}
+    assert gate.check_opening(op, surface_area(mesh.V, mesh.F)) == []
+    res, lay = unfold_la_standard(op.mesh)
+    assert lay.quadrants_ok and res.n_flipped == 0
+    assert set(op.mesh.point_data["ostium"][res.rim].tolist()) == {1}
 
 
+@pytest.mark.parametrize("variant", ["standard", "common left trunk"])
 @pytest.mark.parametrize("seed", [3, 11])
-def test_rigid_motion_and_mirror_image(seed):
-    ph, mesh = _build(VARIANTS["standard"])
+def test_rigid_motion_and_mirror_image(variant, seed):
+    ph, mesh = _build(VARIANTS[variant])
     rng = np.random.default_rng(seed)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     q *= np.sign(np.linalg.det(q))
@@ -79,8 +99,13 @@ def test_rigid_motion_and_mirror_image(seed):
         mv = Plane(ph.mv.center @ M.T + t, ph.mv.normal @ M.T)
         z = find_openings(moved, mv_plane=mv, mirrored_frame=mirror)
         got = {o.name: o.ring.centroid for o in z.openings}
-        for nm, o in ph.ostia.items():
-            assert np.linalg.norm(got[nm] - (o.center @ M.T + t)) < 5.0, (mirror, nm)
+        if VARIANTS[variant].common_left_trunk:
+            truth = _trunk_truth(ph, M, t)
+        else:
+            truth = {n: o.center @ M.T + t for n, o in ph.ostia.items()}
+        assert sorted(got) == sorted(truth), (mirror, sorted(got))  # same names, same places
+        for nm, c in truth.items():
+            assert np.linalg.norm(got[nm] - c) < 5.0, (mirror, nm)
 
 
 @pytest.mark.parametrize("name", ["standard", "stub veins (2 mm)", "long veins (25 mm)"])

@@ -71,13 +71,28 @@ def test_common_trunk_and_middle_vein(ph):
     C = {n: ph.ostia[n].center for n in NAMES}
     trunk = (C["LSPV"] + C["LIPV"]) / 2
     # three veins and the appendage on the surface (an open LA that kept its LAA): a pair and
-    # a common trunk. (Four holes are read as four veins: a trunk + LAA hole set is not told
-    # apart from two pairs by position alone; docs/prepare.md, limitations.)
+    # a common trunk. (Four holes of an LA opened elsewhere are read as four veins: a trunk +
+    # LAA hole set is not told apart from two pairs by position alone; docs/prepare.md.)
     got = name_openings(ph.mv.center, [trunk, C["RSPV"], C["RIPV"]], appendage=C["LAA"])
     assert [o.name for o in got] == ["LCPV", "RSPV", "RIPV"]
     middle = (C["RSPV"] + C["RIPV"]) / 2 + [-6.0, 4.0, 0.0]
     got = name_openings(ph.mv.center, [*[C[n] for n in NAMES], middle])
     assert [o.name for o in got] == [*NAMES, "RMPV"]
+
+
+def test_four_openings_with_a_known_trunk_are_trunk_pair_and_appendage(ph):
+    C = {n: ph.ostia[n].center for n in NAMES}
+    trunk = (C["LSPV"] + C["LIPV"]) / 2
+    openings = [C["RIPV"], trunk, C["LAA"], C["RSPV"]]
+    # without knowing the trunk, four openings are read as four veins (two pairs)
+    assert "LAA" not in [o.name for o in name_openings(ph.mv.center, openings)]
+    got = name_openings(ph.mv.center, openings, trunks=[False, True, False, False])
+    assert [o.name for o in got] == ["RIPV", "LCPV", "LAA", "RSPV"]
+    # a mirror image with mirrored_frame: the same names
+    M = np.diag([-1.0, 1.0, 1.0])
+    got = name_openings(ph.mv.center @ M, np.array(openings) @ M, mirrored_frame=True,
+                        trunks=[False, True, False, False])
+    assert [o.name for o in got] == ["RIPV", "LCPV", "LAA", "RSPV"]
 
 
 def test_too_few_openings(ph):

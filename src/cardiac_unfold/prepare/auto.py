@@ -11,7 +11,8 @@ appendage are the protrusions of the atrium; each is found, measured and named:
    the tube opens into it. A tip inside an ostium already found is the same protrusion; a tip
    whose profile has no tube stretch (slope never below :data:`MAX_TUBE_SLOPE`), or whose ring is a body-sized circle
    (perimeter above :data:`~cardiac_unfold.prepare.gate.MAX_OSTIUM_PERIMETER_MM`), is a bulge of
-   the body, not a vein;
+   the body, not a vein; an ostium with two or more tips beyond it is a common trunk that
+   divides (the naming is told so);
 3. **names** — the ostia are named by :func:`~cardiac_unfold.prepare.naming.name_openings` with
    the MV found opposite them (:func:`~cardiac_unfold.prepare.mitral.auto_mitral_plane`), each
    name with its confidence.
@@ -94,7 +95,9 @@ class ZeroClick:
 #: A protrusion is a vein or the appendage only if its ring profile has a tube or funnel stretch:
 #: the slope dr/dt of the ring radius falls to at most this (0 in a tube, 0.3–0.5 in the real
 #: funnel-shaped veins, 0.1–0.4 at an appendage neck); a bulge of the body widens like a cap
-#: (0.6–0.75 on the phantom's ellipsoid ends and b002's broad appendage lobe).
+#: (0.6–0.75 on the phantom's ellipsoid ends and b002's broad appendage lobe). Chosen by
+#: leave-one-out with the finder's flare threshold (``benchmarks/prepare_loo.py``): 0.4 misses
+#: b002's LIPV (0.44) and Nuñez's RSPV (0.45); 0.5 and 0.6 find the same openings everywhere.
 MAX_TUBE_SLOPE = 0.5
 
 
@@ -162,8 +165,8 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
     from cardiac_unfold.prepare.ostia import OstiumFinder
 
     finder = finder if finder is not None else OstiumFinder(mesh)
-    tips, rings, rejected = protrusion_rings(mesh, finder, tip_radius_mm=tip_radius_mm,
-                                             max_tips=max_tips)
+    tips, rings, rejected, branches = protrusion_rings(mesh, finder, tip_radius_mm=tip_radius_mm,
+                                                       max_tips=max_tips)
     F = np.asarray(mesh.F)
     if len(rings) < 3:
         raise LandmarkError(
@@ -172,6 +175,7 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
             " per vein, anywhere along it) or --labels"
         )
     C = np.array([r.centroid for r in rings])
+    trunks = np.array(branches) >= 2
     removed = np.zeros(F.shape[0], dtype=bool)
     for r in rings:
         removed |= r.vein_faces
@@ -180,13 +184,13 @@ def find_openings(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 16
     if mv_plane is not None:
         # the given plane's point is taken as the valve's centre (LASC's mitralplane.csv, the
         # phantom's valve); the plane itself may also cross a vein far from it
-        names = name_openings(mv_plane.point, C, mirrored_frame=mirrored_frame)
+        names = name_openings(mv_plane.point, C, mirrored_frame=mirrored_frame, trunks=trunks)
     else:
         mv = auto_mitral_plane(mesh, removed, C)
-        names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
+        names = name_openings(mv.point, C, mirrored_frame=mirrored_frame, trunks=trunks)
         pv = [i for i, n in enumerate(names) if n.name != "LAA"]
         mv = auto_mitral_plane(mesh, removed, C[pv])
-        names = name_openings(mv.point, C, mirrored_frame=mirrored_frame)
+        names = name_openings(mv.point, C, mirrored_frame=mirrored_frame, trunks=trunks)
     found = tuple(
         FoundOpening(n.name, n.confidence, n.reason, tips[i], rings[i])
         for i, n in enumerate(names)
@@ -247,7 +251,8 @@ def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8
     return None
 
 
-def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tips: int = 16):
+def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tips: int = 16,
+                     max_tube_slope: float = None):
     """The protrusions of a closed LA that are veins or the appendage, each with its ostium ring.
 
     Steps 1–2 of the module docstring (no naming).
@@ -258,14 +263,20 @@ def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tip
     rings : list of OstiumRing
     rejected : list of str
         Tips not taken, and why.
+    branches : list of int
+        How many protrusion tips (far ends, at least ``tip_radius_mm`` apart) lie beyond each
+        ring: 1 for a vein or the appendage, 2 or more for a common trunk that divides beyond
+        its ostium.
     """
     from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
 
+    max_tube_slope = MAX_TUBE_SLOPE if max_tube_slope is None else float(max_tube_slope)
     V, F = np.asarray(mesh.V), np.asarray(mesh.F)
     A = face_areas(V, F)
     covered = np.zeros(V.shape[0], dtype=bool)
     rings, tips, rejected = [], [], []
-    for t in protrusion_tips(mesh, tip_radius_mm=tip_radius_mm)[:max_tips]:
+    all_tips = protrusion_tips(mesh, tip_radius_mm=tip_radius_mm)[:max_tips]
+    for t in all_tips:
         if covered[t]:
             continue
         where = "(" + ", ".join(f"{x:.1f}" for x in V[t]) + ")"
@@ -276,9 +287,9 @@ def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tip
             continue
         per = 2 * np.pi * ring.radius_mm
         s_min = _min_slope(ring, finder.sigma_mm)
-        if s_min > MAX_TUBE_SLOPE:
+        if s_min > max_tube_slope:
             rejected.append(f"tip {where}: widens like a cap all the way (slope {s_min:.2f} >"
-                            f" {MAX_TUBE_SLOPE}: a bulge of the body, not a vein)")
+                            f" {max_tube_slope}: a bulge of the body, not a vein)")
             continue
         frac = float(A[ring.vein_faces].sum() / A.sum())
         if per > MAX_OSTIUM_PERIMETER_MM or frac > MAX_OSTIUM_AREA_FRACTION:
@@ -291,7 +302,10 @@ def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tip
         covered[vein_v] = True
         rings.append(ring)
         tips.append(V[t].copy())
-    return tips, rings, rejected
+    # far ends beyond each ostium (tips are >= tip_radius_mm apart): two on one ring is a
+    # common trunk dividing beyond its ostium
+    branches = [int(np.isin(all_tips, np.unique(F[r.vein_faces])).sum()) for r in rings]
+    return tips, rings, rejected, branches
 
 
 def ring_for_point(mesh: Mesh, finder, point, *, name: str, max_distance_mm: float = 15.0,

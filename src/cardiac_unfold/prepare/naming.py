@@ -19,6 +19,9 @@ the LA phantom family; ``docs/prepare.md`` has the leave-one-out table):
    smallest; phantom 50 mm against 46 for LIPV). Either cue alone fails on one case; together
    they name every case. With an appendage found on the surface (an open LA that kept its
    LAA) its tip is used instead and every hole is a vein.
+   **2b.** A common trunk known from the surface (two far ends beyond one ostium, zero-click)
+   stands for two veins: four openings with one trunk are the trunk, a pair (the closest two of
+   the other three: 26 mm on the common-trunk phantom, against 35 and 43 mm) and the LAA.
 3. **Pairs** — the veins split into a left and a right group by the 2 + 2 partition with the
    smallest within-pair distances (within 15–25 mm, across ≥ 28 mm on every case). A fifth vein
    joins the nearer group and is named ``RMPV``/``LMPV`` (``ostium`` code 7); three veins are a
@@ -109,7 +112,8 @@ def best_pairing(C: np.ndarray):
     return opts[order[0]], float(score[order[1]] - score[order[0]]) / 2
 
 
-def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool = False):
+def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool = False,
+                  trunks=None):
     """Name the openings of an LA other than the MV (module docstring).
 
     Parameters
@@ -122,6 +126,10 @@ def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool
         A point of the LAA when it is part of the surface (not one of ``openings``).
     mirrored_frame : bool
         The coordinates are a mirrored (left-handed) frame: superior and inferior swap.
+    trunks : (k,) bool, optional
+        Openings known to be a common trunk (zero-click: two far ends beyond one ostium,
+        :func:`~cardiac_unfold.prepare.auto.protrusion_rings`). Four openings with one trunk are
+        the trunk, a pair and the LAA (rule 2b).
 
     Returns
     -------
@@ -154,8 +162,23 @@ def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool
     out: dict[int, OpeningName] = {}
     veins = list(range(k))
     laa_pos = None
+    trunk = np.zeros(k, dtype=bool) if trunks is None else np.asarray(trunks, dtype=bool).reshape(k)
     if have_app:
         laa_pos = np.asarray(appendage, dtype=np.float64).reshape(3)
+    elif k == 4 and trunk.sum() == 1:
+        # a common trunk stands for two veins: the other three are a pair and the appendage,
+        # the one left out of their closest pair
+        rest = [i for i in range(k) if not trunk[i]]
+        D = np.linalg.norm(C[rest][:, None] - C[rest][None], axis=2) + np.eye(3) * 1e9
+        a, b = np.unravel_index(np.argmin(D), D.shape)
+        i = rest[3 - a - b]
+        dd = np.sort(D[np.triu_indices(3, 1)])
+        margin = float(dd[1] - dd[0])
+        out[i] = OpeningName(i, "LAA", _conf(margin, SCALES_MM["pairs"]),
+                             "outside the vein pair beside a common trunk"
+                             f" (pair {dd[0]:.0f} mm apart, next {dd[1]:.0f} mm)")
+        veins.remove(i)
+        laa_pos = C[i]
     elif k >= 5:
         # two cues, each in units of its scale: the appendage lies lowest along the axis from
         # the MV through the *other* openings, and leaving it out gives the tightest 2 + 2
@@ -199,6 +222,9 @@ def name_openings(mv_centroid, openings, *, appendage=None, mirrored_frame: bool
     else:  # three veins: the closest two are a pair, the third a common trunk
         D = np.linalg.norm(C[V4][:, None] - C[V4][None], axis=2) + np.eye(3) * 1e9
         i, j = np.unravel_index(np.argmin(D), D.shape)
+        if trunk[V4].sum() == 1:  # the known trunk is the single one
+            t = int(np.flatnonzero(trunk[V4])[0])
+            i, j = [x for x in range(3) if x != t]
         g1 = [V4[i], V4[j]]
         g2 = [V4[3 - i - j]]
         dd = np.sort(D[np.triu_indices(3, 1)])

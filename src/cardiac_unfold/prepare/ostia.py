@@ -24,7 +24,7 @@ Given a point anywhere on or inside a vein, from its ostium to its far end:
    neck); where the vein opens into the body the ring becomes a geodesic circle on the wall and
    ``s`` rises towards 1 and beyond. Walking out from the seed, once ``s`` has been below
    ``tube_slope`` = 0.75 (the lowest slope so far is ``s_min``), the *flare* is the first level
-   where ``s ≥ max(flare_slope, s_min + rise)`` = max(0.85, s_min + 0.35) and ``s`` stays above
+   where ``s ≥ max(flare_slope, s_min + rise)`` = max(0.75, s_min + 0.35) and ``s`` stays above
    ``(s_min + flare_slope) / 2`` for ``sustain_mm`` = 5 mm (a bump or a bifurcation that
    flattens again is passed over). The ostium is the *onset* of that flare: walking back, the
    last level where ``s ≤ s_min + onset · (s_flare − s_min)``, ``onset`` = 0.4;
@@ -33,8 +33,14 @@ Given a point anywhere on or inside a vein, from its ostium to its far end:
    25 % of the surface, or is wider than 0.7 × the LA's equivalent radius √(area/4π), is the body,
    not a vein: :class:`~cardiac_unfold.errors.LandmarkError`.
 
-The thresholds were set on the LA phantom and on the labelled real atria in ``../shared/data``
-(LASC b002, Nuñez et al.): see ``docs/prepare.md`` for the measured errors. A seed on the body,
+``flare_slope`` was chosen by leave-one-out over the LA phantom family and the labelled real
+atria in ``../shared/data`` (LASC b002 mesh and label volume, Nuñez et al.;
+``benchmarks/prepare_loo.py``): every value from 0.55 to 0.75 finds the same openings on every
+fold, 0.85 (the former value) misses the appendage of the common-trunk phantom, whose flare,
+slowed by the trunk beside it, peaks at 0.75. The largest of the best values is taken, as
+``tube_slope`` (which must not exceed it) stays at 0.75: lower, a point inside b002's broad
+appendage (profile minimum 0.69-0.72) finds no ostium. The other thresholds were set on the
+phantom and on b002 and Nuñez. See ``docs/prepare.md`` for the measured errors. A seed on the body,
 or on a short, wide vein without a tube stretch, gives a
 :class:`~cardiac_unfold.errors.LandmarkError` that says to move the point onto the vein.
 
@@ -64,7 +70,12 @@ from cardiac_unfold.mesh.topology import (
     unique_edges,
 )
 
-__all__ = ["OstiumRing", "OstiumFinder", "find_ostium", "ring_profile"]
+__all__ = ["OstiumRing", "OstiumFinder", "find_ostium", "ring_profile", "FLARE_SLOPE", "TUBE_SLOPE"]
+
+#: The flare test's thresholds (module docstring, step 5), chosen by leave-one-out
+#: (``benchmarks/prepare_loo.py``, docs/prepare.md).
+FLARE_SLOPE = 0.75
+TUBE_SLOPE = 0.75
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,7 +199,7 @@ class OstiumFinder:
     sigma_mm : float, mm
         Smoothing of the ring profile before its slope is taken (1 mm).
     tube_slope, flare_slope, rise, sustain_mm, onset : float
-        The flare test of the module docstring (0.75, 0.85, 0.35, 5 mm, 0.4).
+        The flare test of the module docstring (0.75, 0.75, 0.35, 5 mm, 0.4).
 
     Examples
     --------
@@ -201,7 +212,7 @@ class OstiumFinder:
     """
 
     def __init__(self, mesh: Mesh, *, step_mm: float | None = None, sigma_mm: float = 1.0,
-                 tube_slope: float = 0.75, flare_slope: float = 0.85, rise: float = 0.35,
+                 tube_slope: float = TUBE_SLOPE, flare_slope: float = FLARE_SLOPE, rise: float = 0.35,
                  sustain_mm: float = 5.0, onset: float = 0.4):
         from scipy.spatial import cKDTree
 
