@@ -8,14 +8,14 @@ leaving each case out, the bound a rule "max of the others × 1.1" (or "min × 0
 and whether the left-out case passes the shipped bound. Prints a Markdown table for
 docs/prepare.md.
 
-Second part, the ring rule of zero-click (``OstiumFinder(flare_slope=...)`` and
+Second part, the ring rule of zero-click (``OstiumFinder(weak_flare_slope=...)`` and
 ``auto.MAX_TUBE_SLOPE``): on every LA phantom variant and every labelled real atrium (b002 mesh,
 b002 label volume, Nuñez), the protrusion rings for each pair of values on a grid; per case the
 openings missed (no ring within 5 mm of a constructed ostium / label-border centre) and the extra
 rings (near no opening). Leaving each case out: the values with the fewest misses + extras on
 the others, whether the shipped pair is among them, and the left-out case at the shipped pair
-(the shipped flare threshold is the middle of the best range, the tube threshold the middle of
-the gap between the real veins' slopes and the caps' — first table).
+(the tube threshold is the middle of the gap between the real veins' slopes and the caps' —
+first table).
 
     .venv/bin/python benchmarks/prepare_loo.py            # both parts (~15 min on a quiet box)
     .venv/bin/python benchmarks/prepare_loo.py --rings    # the ring rule only
@@ -84,11 +84,9 @@ def measure(name, mesh, kw, mirrored):
             "loops": len(op.info)}
 
 
-FLARE_SLOPES = (0.55, 0.65, 0.75, 0.85)
+#: weak_flare_slope values (0.85 = the finder's flare_slope: no weaker retry) × MAX_TUBE_SLOPE
+WEAK_FLARE_SLOPES = (0.75, 0.80, 0.85)
 TUBE_SLOPES = (0.4, 0.5, 0.6)
-#: the finder's tube_slope (s must have dropped below it before a flare counts) follows the
-#: flare threshold, capped at its former value 0.75 (tube_slope <= flare_slope is required)
-TUBE_SLOPE_CAP = 0.75
 
 
 def label_openings(mesh) -> dict:
@@ -126,7 +124,7 @@ def ring_cases():
 def score_rings(mesh, truth, flare, tube) -> dict:
     from cardiac_unfold.prepare.ostia import OstiumFinder
 
-    finder = OstiumFinder(mesh, flare_slope=flare, tube_slope=min(TUBE_SLOPE_CAP, flare))
+    finder = OstiumFinder(mesh, weak_flare_slope=flare)
     _, rings, _, _ = protrusion_rings(mesh, finder, max_tube_slope=tube)
     C = np.array([r.centroid for r in rings]).reshape(-1, 3)
     err, used = {}, set()
@@ -141,17 +139,17 @@ def score_rings(mesh, truth, flare, tube) -> dict:
 
 
 def ring_rule_loo() -> None:
-    grid = [(f, t) for f in FLARE_SLOPES for t in TUBE_SLOPES]
+    grid = [(f, t) for f in WEAK_FLARE_SLOPES for t in TUBE_SLOPES]
     table = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for name, mesh, truth in ring_cases():
             table[name] = {g: score_rings(mesh, truth, *g) for g in grid}
     names = list(table)
-    from cardiac_unfold.prepare.ostia import FLARE_SLOPE
+    from cardiac_unfold.prepare.ostia import WEAK_FLARE_SLOPE
 
-    shipped = (FLARE_SLOPE, MAX_TUBE_SLOPE)
-    print("| left out | best on the others: flare_slope | MAX_TUBE_SLOPE | shipped among them |"
+    shipped = (WEAK_FLARE_SLOPE, MAX_TUBE_SLOPE)
+    print("| left out | best on the others: weak_flare_slope | MAX_TUBE_SLOPE | shipped among them |"
           " left-out case at the shipped values: missed | extra | largest distance (mm) |")
     print("|---|---|---|---|---|---|---|")
     for c in names:

@@ -24,22 +24,24 @@ Given a point anywhere on or inside a vein, from its ostium to its far end:
    neck); where the vein opens into the body the ring becomes a geodesic circle on the wall and
    ``s`` rises towards 1 and beyond. Walking out from the seed, once ``s`` has been below
    ``tube_slope`` = 0.75 (the lowest slope so far is ``s_min``), the *flare* is the first level
-   where ``s ≥ max(flare_slope, s_min + rise)`` = max(0.75, s_min + 0.35) and ``s`` stays above
+   where ``s ≥ max(flare_slope, s_min + rise)`` = max(0.85, s_min + 0.35) and ``s`` stays above
    ``(s_min + flare_slope) / 2`` for ``sustain_mm`` = 5 mm (a bump or a bifurcation that
    flattens again is passed over). The ostium is the *onset* of that flare: walking back, the
-   last level where ``s ≤ s_min + onset · (s_flare − s_min)``, ``onset`` = 0.4;
+   last level where ``s ≤ s_min + onset · (s_flare − s_min)``, ``onset`` = 0.4. When no flare
+   of the whole profile reaches ``flare_slope``, the test is repeated with
+   ``weak_flare_slope`` = 0.75 (a vein or appendage next to another protrusion: its rings run
+   into the neighbour as they open, which slows the flare);
 6. **plane**: the ring at that level is fitted with a plane (PCA, length-weighted): centroid, unit
    normal (from the body into the vein) and equivalent radius. A ring that cuts off more than
    25 % of the surface, or is wider than 0.7 × the LA's equivalent radius √(area/4π), is the body,
    not a vein: :class:`~cardiac_unfold.errors.LandmarkError`.
 
-``flare_slope`` was chosen by leave-one-out over the LA phantom family and the labelled real
-atria in ``../shared/data`` (LASC b002 mesh and label volume, Nuñez et al.;
-``benchmarks/prepare_loo.py``): every value from 0.55 to 0.75 finds the same openings on every
-fold, 0.85 (the former value) misses the appendage of the common-trunk phantom, whose flare,
-slowed by the trunk beside it, peaks at 0.75. The largest of the best values is taken, as
-``tube_slope`` (which must not exceed it) stays at 0.75: lower, a point inside b002's broad
-appendage (profile minimum 0.69-0.72) finds no ostium. The other thresholds were set on the
+``weak_flare_slope`` was chosen by leave-one-out over the LA phantom family and the labelled
+real atria in ``../shared/data`` (LASC b002 mesh and label volume, Nuñez et al.;
+``benchmarks/prepare_loo.py``): without it (0.85 alone) the common-trunk phantom's appendage,
+whose flare, slowed by the trunk beside it, peaks at 0.75, is missed; a single threshold of
+0.55-0.75 finds the same openings but moves the rings of the real atria (and makes the automatic
+MV of the CARTO-like phantom run into its appendage). The other thresholds were set on the
 phantom and on b002 and Nuñez. See ``docs/prepare.md`` for the measured errors. A seed on the body,
 or on a short, wide vein without a tube stretch, gives a
 :class:`~cardiac_unfold.errors.LandmarkError` that says to move the point onto the vein.
@@ -70,12 +72,11 @@ from cardiac_unfold.mesh.topology import (
     unique_edges,
 )
 
-__all__ = ["OstiumRing", "OstiumFinder", "find_ostium", "ring_profile", "FLARE_SLOPE", "TUBE_SLOPE"]
+__all__ = ["OstiumRing", "OstiumFinder", "find_ostium", "ring_profile", "WEAK_FLARE_SLOPE"]
 
-#: The flare test's thresholds (module docstring, step 5), chosen by leave-one-out
-#: (``benchmarks/prepare_loo.py``, docs/prepare.md).
-FLARE_SLOPE = 0.75
-TUBE_SLOPE = 0.75
+#: The flare threshold taken when no flare of a profile reaches ``flare_slope`` (module
+#: docstring, step 5), chosen by leave-one-out (``benchmarks/prepare_loo.py``, docs/prepare.md).
+WEAK_FLARE_SLOPE = 0.75
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,7 +200,9 @@ class OstiumFinder:
     sigma_mm : float, mm
         Smoothing of the ring profile before its slope is taken (1 mm).
     tube_slope, flare_slope, rise, sustain_mm, onset : float
-        The flare test of the module docstring (0.75, 0.75, 0.35, 5 mm, 0.4).
+        The flare test of the module docstring (0.75, 0.85, 0.35, 5 mm, 0.4).
+    weak_flare_slope : float
+        The flare threshold when no flare reaches ``flare_slope`` (0.75; step 5).
 
     Examples
     --------
@@ -212,8 +215,9 @@ class OstiumFinder:
     """
 
     def __init__(self, mesh: Mesh, *, step_mm: float | None = None, sigma_mm: float = 1.0,
-                 tube_slope: float = TUBE_SLOPE, flare_slope: float = FLARE_SLOPE, rise: float = 0.35,
-                 sustain_mm: float = 5.0, onset: float = 0.4):
+                 tube_slope: float = 0.75, flare_slope: float = 0.85, rise: float = 0.35,
+                 sustain_mm: float = 5.0, onset: float = 0.4,
+                 weak_flare_slope: float = WEAK_FLARE_SLOPE):
         from scipy.spatial import cKDTree
 
         pp3d = require("potpourri3d", "geodesic", "finding ostia from vein points (--pv)")
@@ -228,12 +232,15 @@ class OstiumFinder:
         self.step_mm = float(step_mm) if step_mm is not None else max(0.75, 0.5 * mean_edge)
         if not self.step_mm > 0:
             raise OptionError(f"step_mm={self.step_mm:g}; expected a positive level spacing in mm")
-        if not (0 < tube_slope <= flare_slope and 0 <= onset <= 1 and sigma_mm > 0):
+        if not (0 < tube_slope <= flare_slope and 0 <= onset <= 1 and sigma_mm > 0
+                and tube_slope <= weak_flare_slope):
             raise OptionError(
                 f"ring-profile thresholds tube_slope={tube_slope}, flare_slope={flare_slope},"
-                f" onset={onset}, sigma_mm={sigma_mm}: need 0 < tube_slope <= flare_slope,"
-                " 0 <= onset <= 1, sigma_mm > 0"
+                f" weak_flare_slope={weak_flare_slope}, onset={onset}, sigma_mm={sigma_mm}: need"
+                " 0 < tube_slope <= flare_slope, tube_slope <= weak_flare_slope, 0 <= onset <= 1,"
+                " sigma_mm > 0"
             )
+        self.weak_flare_slope = float(weak_flare_slope)
         self.sigma_mm = float(sigma_mm)
         self.tube_slope = float(tube_slope)
         self.flare_slope = float(flare_slope)
@@ -395,6 +402,14 @@ class OstiumFinder:
                 return levels[: r.size], r, k
             if complete:
                 break
+        if self.weak_flare_slope < self.flare_slope:
+            # no flare reached flare_slope: a weaker one (a vein beside another protrusion, whose
+            # rings run into it as they open) is taken on the same, complete profile
+            k = _detect_ostium(levels, r, sigma_mm=self.sigma_mm, tube_slope=self.tube_slope,
+                               flare_slope=self.weak_flare_slope, rise=self.rise,
+                               sustain_mm=self.sustain_mm, onset=self.onset)
+            if k is not None:
+                return levels, r, k
         raise LandmarkError(
             f"no ostium found from the {name} point ({', '.join(f'{x:.1f}' for x in p)}): the rings"
             " around it never narrow to a vein and widen into the body; give a point on the"
