@@ -39,7 +39,7 @@ Given a point anywhere on or inside a vein, from its ostium to its far end:
 ``weak_flare_slope`` was chosen by leave-one-out over the LA phantom family and the labelled
 real atria in ``../shared/data`` (LASC b002 mesh and label volume, Nuñez et al.;
 ``benchmarks/prepare_loo.py``): without it (0.85 alone) the common-trunk phantom's appendage,
-whose flare, slowed by the trunk beside it, peaks at 0.75, is missed; a single threshold of
+whose flare, slowed by the trunk beside it, stays below 0.85 (0.80 finds it), is missed; a single threshold of
 0.55-0.75 finds the same openings but moves the rings of the real atria (and makes the automatic
 MV of the CARTO-like phantom run into its appendage). The other thresholds were set on the
 phantom and on b002 and Nuñez. See ``docs/prepare.md`` for the measured errors. A seed on the body,
