@@ -39,9 +39,8 @@ def test_phantom_zero_click_finds_and_names_every_opening(ph):
         # the ring sits on the body side of the phantom's ostium plane (placed past its 4 mm
         # blend fillet): 1-3 mm, as with --pv points (docs/prepare.md)
         assert np.linalg.norm(got[nm].ring.centroid - ph.ostia[nm].center) < 4.0, nm
-    # the ellipsoid's blunt right end is a tip too, and is rejected (its rings never narrow to
-    # a tube: slope 0.66-0.68, above the tube rule)
-    assert any("bulge" in r or "no tube" in r for r in z.rejected)
+    # the ellipsoid's blunt right end is a tip too, and is rejected as a bulge
+    assert any("bulge" in r for r in z.rejected)
 
 
 def test_phantom_zero_click_opening_passes_the_gate(ph):
