@@ -198,6 +198,13 @@ def add_parser(sub):
         help="--engine bspline: control points of the rebuilt surface along the slicing"
         " direction and around (default 10,20: the paper's 20 x 10)",
     )
+    p.add_argument(
+        "--keep-sleeves",
+        action="store_true",
+        help="--engine bspline on an open LA: fit the surface to the veins' sleeves as given"
+        " (default: each vein / appendage sleeve left on beyond its ostium is cut off there"
+        " before fitting, and listed in --json as trimmed_sleeves; docs/bspline.md)",
+    )
     g = p.add_argument_group(
         "closed LA or label volume",
         "MESH may be a closed LA surface or a label volume (.nii .nii.gz .nrrd .mha .mhd): it is"
@@ -452,8 +459,10 @@ def _check_engine_options(args) -> None:
                 f"{', '.join(given)} apply to --engine mesh only; the B-spline map's shape and"
                 " orientation come from the surface (docs/bspline.md): drop them"
             )
-    elif args.slice_direction is not None or args.control_points is not None:
-        raise OptionError("--slice-direction and --control-points apply to --engine bspline only")
+    elif (args.slice_direction is not None or args.control_points is not None
+          or args.keep_sleeves):
+        raise OptionError("--slice-direction, --control-points and --keep-sleeves apply to"
+                          " --engine bspline only")
 
 
 def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> int:
@@ -472,8 +481,14 @@ def _run_bspline(args, mesh, opened, out, flat, js, png, mv_near, failures) -> i
         if len(cp) != 2:
             raise OptionError(f"--control-points {args.control_points!r}: expected NU,NV, e.g. 24,48")
     with stage(f"fitting a B-spline surface to {mesh.n_vertices:,} vertices"):
+        # an LA opened here is cut at its ostia already; one given open may keep its sleeves:
+        # they are trimmed when the map of the mesh as given folds (docs/bspline.md)
+        trim = "auto" if opened is None and not args.keep_sleeves else False
         res = unfold_la_bspline(mesh, direction=direction, control_points=cp, mv_near_xyz=mv_near,
-                                keep_largest=args.keep_largest)
+                                keep_largest=args.keep_largest, trim_sleeves=trim)
+    for sl in res.trimmed_sleeves:
+        print(f"trimmed the {sl.name} sleeve at its ostium: {sl.length_mm:.1f} mm long,"
+              f" {sl.n_vertices} vertices not in the map (ring {sl.perimeter_mm:.0f} mm)")
     failures += gate.check_map(res)  # a folded map is refused as for the mesh engine
     gate.enforce(failures, force=args.force)
     result_mesh = res.mesh

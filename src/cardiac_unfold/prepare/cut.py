@@ -86,6 +86,7 @@ __all__ = [
     "plane_region",
     "label_region",
     "prune_cut",
+    "ring_cut_region",
     "fill_hole",
     "parse_named_point",
     "parse_named_plane",
@@ -787,20 +788,11 @@ def _cut_by_points(ctx: _Cutting, points: dict, *, auto: bool, max_distance_mm: 
                 f" {nm} before they found its ostium (e.g. a point at the end of a short stub);"
                 f" give a point farther inside the {nm}, or cut it with --cut {nm}:PX,PY,PZ:NX,NY,NZ"
             )
-        pl = Plane(ring.centroid, ring.normal)
         taken = ctx.taken
-        reg = plane_region(base, pl, exclude=taken, prefer=ring.vein_faces & ~taken,
-                           _topo=topo, _pairs=ph)
-        a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
+        reg, pl = ring_cut_region(base, ring, taken, A=A, mean_edge=ctx.mean_edge, _topo=topo,
+                                  _pairs=ph)
         how = "auto" if auto else "point"
-        # the plane of the ring must cut this vein only: not much more area than the ring's
-        # vein side, and a rim not much longer than the ring (a plane through a shared antrum
-        # also cuts the neighbouring vein: its rim runs around both, ~2x; a rim along mesh
-        # edges zig-zags up to ~1.3x the smooth ring, hence 1.6)
-        too_long = reg.any() and (_region_rim_length(base, reg, topo, ph)
-                                  > 1.6 * 2 * np.pi * ring.radius_mm)
-        if not reg.any() or a_reg > 1.5 * a_ring + 10 * ctx.mean_edge**2 or too_long:
-            reg = ring.vein_faces & ~taken
+        if pl is None:
             ctx.methods[nm] = f"{how}-ring" if auto else "ring"
             ctx.actions.append(f"{nm}: cut along the geodesic ring (its plane reaches the body)")
         else:
@@ -816,6 +808,50 @@ def _cut_by_points(ctx: _Cutting, points: dict, *, auto: bool, max_distance_mm: 
             )
         ctx.regions[nm] = reg
         ctx.taken |= reg
+
+
+def ring_cut_region(mesh: Mesh, ring, taken=None, *, A: np.ndarray | None = None,
+                    mean_edge: float | None = None, _topo: EdgeTopology | None = None,
+                    _pairs: np.ndarray | None = None) -> tuple[np.ndarray, Plane | None]:
+    """Faces removed to cut a vein (or the appendage) off at its ostium ring.
+
+    The plane of the ring (its centroid and normal) cuts the connected part of its far side that
+    overlaps the ring's vein side most (:func:`plane_region`). The plane must cut this vein only:
+    not much more area than the ring's vein side (1.5 × + 10 mean edges²), and a rim not much
+    longer than the ring (a plane through a shared antrum also cuts the neighbouring vein: its rim
+    runs around both, ~2×; a rim along mesh edges zig-zags up to ~1.3× the smooth ring, hence
+    1.6 ×). Otherwise the cut follows the geodesic ring itself (``ring.vein_faces``).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The surface the ring was found on, mm.
+    ring : OstiumRing
+    taken : (m,) bool, optional
+        Faces already in another opening (never removed again).
+
+    Returns
+    -------
+    region : (m,) bool
+        Faces to remove.
+    plane : Plane or None
+        The cutting plane, or None when the cut follows the ring.
+    """
+    topo, ph = _shared(mesh.F, _topo, _pairs)
+    A = A if A is not None else face_areas(mesh.V, mesh.F)
+    if mean_edge is None:
+        e = topo.edges
+        mean_edge = float(np.linalg.norm(mesh.V[e[:, 0]] - mesh.V[e[:, 1]], axis=1).mean())
+    taken = np.zeros(mesh.n_faces, dtype=bool) if taken is None else np.asarray(taken, bool)
+    pl = Plane(ring.centroid, ring.normal)
+    reg = plane_region(mesh, pl, exclude=taken, prefer=ring.vein_faces & ~taken, _topo=topo,
+                       _pairs=ph)
+    a_reg, a_ring = A[reg].sum(), A[ring.vein_faces].sum()
+    too_long = reg.any() and (_region_rim_length(mesh, reg, topo, ph)
+                              > 1.6 * 2 * np.pi * ring.radius_mm)
+    if not reg.any() or a_reg > 1.5 * a_ring + 10 * mean_edge**2 or too_long:
+        return ring.vein_faces & ~taken, None
+    return reg, pl
 
 
 def _separate(ctx: _Cutting) -> np.ndarray:

@@ -310,6 +310,9 @@ class BSplineUnfold:
         the local relaxation, ``n_relaxed`` the vertices it moved.
     scale : float
         Uniform factor applied to the arc-length map so 2D area = 3D area (dimensionless).
+    trimmed_sleeves : tuple of :class:`~cardiac_unfold.prepare.sleeves.Sleeve`
+        The vein sleeves cut off before fitting (``trim_sleeves=True``); their vertices are not
+        in ``mesh`` (no row's ``source_id`` names them).
     """
 
     mesh: Mesh
@@ -340,6 +343,7 @@ class BSplineUnfold:
     boundary: str = "bspline"
     lam: float = 1.0
     solver: str = "scipy-bspline"
+    trimmed_sleeves: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
@@ -423,6 +427,7 @@ class BSplineUnfold:
             "n_holes": len(self.holes),
             "holes": [h.to_dict() for h in self.holes],
             "trimming_curves_uv": {k: np.round(v, 6).tolist() for k, v in self.trimming.items()},
+            "trimmed_sleeves": [s.to_dict() for s in self.trimmed_sleeves],
             "n_flipped": self.n_flipped,
             "n_degenerate": self.n_degenerate,
             "n_folded_by_projection": self.n_folded_projection,
@@ -704,6 +709,7 @@ def unfold_la_bspline(
     mv_near_xyz=None,
     slicing: str = "auto",
     keep_largest: bool = False,
+    trim_sleeves: bool | str = False,
 ) -> BSplineUnfold:
     """Flatten an LA opened at the MV through a trimmed cubic B-spline surface (Ma et al. 2012).
 
@@ -732,6 +738,12 @@ def unfold_la_bspline(
     keep_largest : bool
         Keep only the largest connected component (else several components are an error), as
         the mesh engine's option.
+    trim_sleeves : bool or "auto"
+        Cut every vein / appendage sleeve off at its ostium before fitting
+        (:func:`cardiac_unfold.prepare.sleeves.trim_sleeves`): for open atria whose veins were
+        left on as tubes. ``"auto"``: fit the mesh as given, and trim only when that map folds
+        (or no slicing gives single contours). The sleeve vertices are not in the map;
+        ``trimmed_sleeves`` lists them and ``source_id`` still indexes the mesh given.
 
     Returns
     -------
@@ -762,9 +774,33 @@ def unfold_la_bspline(
     if not isinstance(mesh, Mesh):
         raise MeshError(f"expected a cardiac_unfold Mesh; got {type(mesh).__name__}")
     _check_options(direction, spacing_mm, curve_control_points, control_points, n_samples)
+    if trim_sleeves not in (True, False, "auto"):
+        raise OptionError(f"trim_sleeves={trim_sleeves!r}: use True, False or 'auto'")
     repaired, base = _repair(mesh, keep_largest)
-    res = _search(repaired, direction, slicing,
-                  (spacing_mm, curve_control_points, control_points, n_samples, mv_near_xyz))
+    args = (spacing_mm, curve_control_points, control_points, n_samples, mv_near_xyz)
+    res, failed, said = None, None, []
+    if trim_sleeves == "auto":
+        with warnings.catch_warnings(record=True) as said:  # said again if this map is kept
+            warnings.simplefilter("always")
+            try:
+                res = _search(repaired, direction, slicing, args)
+            except TopologyError as e:  # e.g. a sleeve splits every slice: trimming may cure it
+                failed = e
+    if trim_sleeves is True or (trim_sleeves == "auto" and (res is None or res.n_flipped > 0)):
+        from cardiac_unfold.prepare.sleeves import trim_sleeves as trim
+
+        tr = trim(repaired, mv_near_xyz=mv_near_xyz)
+        if tr.sleeves:
+            res = dataclasses.replace(_search(tr.mesh, direction, slicing, args),
+                                      trimmed_sleeves=tr.sleeves)
+            base = tr.base if base is None else base[tr.base]
+            said = []
+    for w in said:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if res is None and failed is not None:
+        raise failed
+    if res is None:
+        res = _search(repaired, direction, slicing, args)
     if base is None:
         return res
     pd = dict(res.mesh.point_data)
