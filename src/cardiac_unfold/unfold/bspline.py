@@ -698,6 +698,11 @@ def untangle(xy: np.ndarray, F: np.ndarray, fixed: np.ndarray, *, iterations: in
     return out, int(moved.sum())
 
 
+#: ``trim_sleeves="auto"`` trims the vein sleeves when the mean fit error of the mesh as given
+#: exceeds this (mm; issue 15's target), or when its map folds.
+FIT_TARGET_MM = 0.5
+
+
 def unfold_la_bspline(
     mesh: Mesh,
     *,
@@ -741,8 +746,9 @@ def unfold_la_bspline(
     trim_sleeves : bool or "auto"
         Cut every vein / appendage sleeve off at its ostium before fitting
         (:func:`cardiac_unfold.prepare.sleeves.trim_sleeves`): for open atria whose veins were
-        left on as tubes. ``"auto"``: fit the mesh as given, and trim only when that map folds
-        (or no slicing gives single contours). The sleeve vertices are not in the map;
+        left on as tubes. ``"auto"``: fit the mesh as given, and trim only when that map folds,
+        its mean fit error exceeds :data:`FIT_TARGET_MM` or no slicing gives single contours;
+        the trimmed map is kept unless it folds more. The sleeve vertices are not in the map;
         ``trimmed_sleeves`` lists them and ``source_id`` still indexes the mesh given.
 
     Returns
@@ -786,15 +792,24 @@ def unfold_la_bspline(
                 res = _search(repaired, direction, slicing, args)
             except TopologyError as e:  # e.g. a sleeve splits every slice: trimming may cure it
                 failed = e
-    if trim_sleeves is True or (trim_sleeves == "auto" and (res is None or res.n_flipped > 0)):
+    if trim_sleeves is True or (trim_sleeves == "auto" and (
+            res is None or res.n_flipped > 0 or res.fit_error_summary()["mean"] > FIT_TARGET_MM)):
         from cardiac_unfold.prepare.sleeves import trim_sleeves as trim
 
         tr = trim(repaired, mv_near_xyz=mv_near_xyz)
         if tr.sleeves:
-            res = dataclasses.replace(_search(tr.mesh, direction, slicing, args),
-                                      trimmed_sleeves=tr.sleeves)
-            base = tr.base if base is None else base[tr.base]
-            said = []
+            try:
+                trimmed = dataclasses.replace(_search(tr.mesh, direction, slicing, args),
+                                              trimmed_sleeves=tr.sleeves)
+            except TopologyError:
+                if res is None and failed is None:
+                    raise
+                trimmed = None
+            # "auto" keeps the map as given when trimming folds it more
+            if trimmed is not None and (res is None or trim_sleeves is True
+                                        or trimmed.n_flipped <= res.n_flipped):
+                res, said = trimmed, []
+                base = tr.base if base is None else base[tr.base]
     for w in said:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if res is None and failed is not None:
