@@ -282,10 +282,11 @@ class BSplineUnfold:
     Attributes
     ----------
     mesh : Mesh
-        The surface that was flattened (the input cut along the seam: ``n_input`` input vertices in
-        input order, then the duplicated seam vertices and the copies that split a bowtie the
-        cut left, :func:`split_fans`; ``source_id`` gives each row's index in the mesh passed in,
-        also after the mesh engine's safe repairs), real triangles only, point arrays ``uv``
+        The surface that was flattened (the input, less any trimmed sleeves, cut along the seam:
+        ``n_input`` input vertices in input order, then the duplicated seam vertices and the
+        copies that split a bowtie the cut left, :func:`split_fans`; ``source_id`` gives each
+        row's index in the mesh passed in, also after the mesh engine's safe repairs and the
+        sleeve trimming), real triangles only, point arrays ``uv``
         (n, 2) float64 mm, ``param`` (n, 2) float64 (the surface parameters (u, v) ∈ [0, 1]),
         ``fit_error_mm`` (n,) float64 mm, ``source_id`` (n,) int64 and every input array.
     uv : (n, 2) float64, mm
