@@ -466,6 +466,29 @@ def test_upper_and_full_storage_agree(solver):
     np.testing.assert_allclose(y.X, x.X, atol=1e-10)
 
 
+@pytest.mark.parametrize("storage", ["full", "upper"])
+def test_reused_factorization_solves_other_right_hand_sides(storage):
+    # inside reuse_factorizations() a second solve of the same matrix uses the kept factor (no
+    # factorization time) and gives what a fresh factorization gives; another matrix, and any
+    # solve after the block, factorize again
+    if not solvers.pardiso_available():
+        pytest.skip("pypardiso not installed (extra 'fast')")
+    (A, b, _), (U, bu, _) = _spd_system()
+    M, rhs = (A, b) if storage == "full" else (U, bu)
+    rhs2 = np.random.default_rng(1).normal(size=rhs.shape)
+    fresh = [solvers.solve(M, r, symmetric=True, solver="pardiso", storage=storage) for r in (rhs, rhs2)]
+    with solvers.reuse_factorizations():
+        first = solvers.solve(M, rhs, symmetric=True, solver="pardiso", storage=storage)
+        again = solvers.solve(M, rhs2, symmetric=True, solver="pardiso", storage=storage)
+        other = solvers.solve(2.0 * M, rhs, symmetric=True, solver="pardiso", storage=storage)
+    after = solvers.solve(M, rhs2, symmetric=True, solver="pardiso", storage=storage)
+    assert first.factorization_s > 0 and other.factorization_s > 0 and after.factorization_s > 0
+    assert again.factorization_s == 0.0 and again.solver == fresh[1].solver
+    np.testing.assert_allclose(again.X, fresh[1].X, atol=1e-12)
+    np.testing.assert_allclose(other.X, 0.5 * fresh[0].X, atol=1e-12)
+    assert solvers._KEPT is None  # freed on leaving the block
+
+
 def test_singular_system_is_a_topology_error():
     # a second triangle not connected to any fixed vertex: its rows have no anchor
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [5, 5, 0], [6, 5, 0], [5, 6, 0.0]])

@@ -7,7 +7,9 @@ Two back ends, chosen by measurement (``benchmarks/bench_la_unfold.py``, numbers
   multithreaded, with its parallel METIS nested-dissection ordering. Symmetric positive definite
   systems (the conformal λ = 1 system, Tutte) are factorized by Cholesky from the upper triangle
   (``mtype=2``), others by LU (``mtype=11``). Every call creates a fresh solver, factorizes once,
-  solves for both columns and frees the factor (pypardiso would otherwise keep it cached).
+  solves for both columns and frees the factor (pypardiso would otherwise keep it cached);
+  inside :func:`reuse_factorizations` the factor of a matrix is kept and reused for the same
+  matrix (same pattern and values, e.g. one Laplacian with other boundary values).
 * ``"superlu"``: SciPy's SuperLU, always available, with the ``MMD_AT_PLUS_A`` ordering (several
   times faster than COLAMD on these structurally symmetric matrices) and, for symmetric or
   diagonally dominant systems, diagonal pivoting first (falls back to partial pivoting when the
@@ -20,8 +22,10 @@ and library set-up cost), SuperLU otherwise.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import glob
+import hashlib
 import os
 import sys
 import time
@@ -101,11 +105,53 @@ def _residual(A: sp.csr_matrix, X: np.ndarray, B: np.ndarray, upper: bool) -> fl
     return r / nb if nb > 0 else r
 
 
+#: factors kept inside reuse_factorizations(): key -> PyPardisoSolver (None outside)
+_KEPT: dict | None = None
+#: at most this many factors kept at once (the oldest freed first)
+MAX_KEPT = 2
+
+
+@contextlib.contextmanager
+def reuse_factorizations():
+    """Inside this block a PARDISO factorization is kept and reused by every :func:`solve` of the
+    same matrix (same shape, pattern and values, compared by digest; the last
+    :data:`MAX_KEPT` matrices): one factorization for several solves of one Laplacian with
+    other boundary values. The factors are freed on leaving the outermost block."""
+    global _KEPT
+    outer = _KEPT is not None
+    if not outer:
+        _KEPT = {}
+    try:
+        yield
+    finally:
+        if not outer:
+            kept, _KEPT = _KEPT, None
+            for s in kept.values():
+                s.free_memory(everything=False)
+
+
+def _digest(M: sp.csr_matrix, *extra) -> str:
+    h = hashlib.blake2b(repr((M.shape, *extra)).encode(), digest_size=16)
+    for a in (M.indptr, M.indices, M.data):
+        h.update(np.ascontiguousarray(a).view(np.uint8))
+    return h.hexdigest()
+
+
 def _full_from_upper(U: sp.csr_matrix) -> sp.csr_matrix:
     return (U + sp.triu(U, k=1, format="csr").T).tocsr()
 
 
 def _pardiso(A: sp.csr_matrix, B: np.ndarray, symmetric: bool, matching: bool = False, upper=False):
+    M = A if (upper or not symmetric) else sp.triu(A, format="csr")
+    M.sort_indices()
+    key = None if _KEPT is None else _digest(M, symmetric, matching)
+    name = (
+        "pardiso-cholesky" if symmetric else ("pardiso-lu-matching" if matching else "pardiso-lu")
+    )
+    if key is not None and key in _KEPT:
+        t0 = time.perf_counter()
+        X = _KEPT[key].solve(M, np.asfortranarray(B))
+        return X, name, 0.0, time.perf_counter() - t0
     s = _pypardiso().PyPardisoSolver(mtype=2 if symmetric else 11)
     # iparm(1)=1: our settings; (2)=3: parallel nested dissection (METIS); (24)=1: two-level
     # parallel factorization; pivot perturbation 1e-13 (LU) / 1e-8. Scaling and weighted matching
@@ -117,19 +163,21 @@ def _pardiso(A: sp.csr_matrix, B: np.ndarray, symmetric: bool, matching: bool = 
     s.set_iparm(11, int(matching))
     s.set_iparm(13, int(matching))
     s.set_iparm(24, 1)
-    M = A if (upper or not symmetric) else sp.triu(A, format="csr")
-    M.sort_indices()
     t0 = time.perf_counter()
+    kept = False
     try:
         s.factorize(M)
         t1 = time.perf_counter()
         X = s.solve(M, np.asfortranarray(B))
         t2 = time.perf_counter()
+        if key is not None and np.isfinite(X).all():
+            while len(_KEPT) >= MAX_KEPT:
+                _KEPT.pop(next(iter(_KEPT))).free_memory(everything=False)
+            _KEPT[key] = s
+            kept = True
     finally:
-        s.free_memory(everything=False)
-    name = (
-        "pardiso-cholesky" if symmetric else ("pardiso-lu-matching" if matching else "pardiso-lu")
-    )
+        if not kept:
+            s.free_memory(everything=False)
     return X, name, t1 - t0, t2 - t1
 
 
@@ -247,4 +295,5 @@ def solve(
     )
 
 
-__all__ = ["SOLVERS", "SparseSolve", "solve", "pardiso_available", "PARDISO_MIN_UNKNOWNS"]
+__all__ = ["SOLVERS", "SparseSolve", "solve", "pardiso_available", "PARDISO_MIN_UNKNOWNS",
+           "reuse_factorizations"]

@@ -94,7 +94,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from cardiac_unfold.errors import LandmarkError, OptionError
 from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh, geometry
@@ -295,7 +294,7 @@ def hole_flow(loops, moves, *, n: int = FLOW_GRID, steps: int = FLOW_STEPS,
             D[sel] = cb + (sb / sa) * (G[sel] - ca) - G[sel]
         free = ~fixed
         Lr = L[free]
-        D[free] = sla.splu(Lr[:, free].tocsc()).solve(-(Lr[:, fixed] @ D[fixed]))
+        D[free] = solvers.solve(Lr[:, free], -(Lr[:, fixed] @ D[fixed]), symmetric=True).X
         X = X + _bilinear(D.reshape(N, N, 2), X, n)
     return (X - G).reshape(N, N, 2)
 
@@ -665,6 +664,13 @@ def unfold_la_template(mesh: Mesh, *, template=None, mirrored_frame: bool = Fals
     OptionError
         ``boundary="disc"``, or ``start_xyz``, ``lam`` or ``method`` given.
     """
+    # the standard layout's unfolds and the area-faithful map's harmonic start solve one
+    # Laplacian with other boundary values: one factorization serves them all
+    with solvers.reuse_factorizations():
+        return _unfold_la_template(mesh, template, mirrored_frame, unfold_kw)
+
+
+def _unfold_la_template(mesh, template, mirrored_frame, unfold_kw):
     from cardiac_unfold.unfold.la import unfold_la
     from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
 
