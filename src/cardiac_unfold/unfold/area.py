@@ -176,13 +176,13 @@ def _bilinear(field: np.ndarray, P: np.ndarray, n: int) -> np.ndarray:
     i = np.minimum(g.astype(np.int64), n - 1)
     f = g - i
     fx, fy = f[:, :1], f[:, 1:]
-    ix, iy = i[:, 0], i[:, 1]
-    return (
-        field[ix, iy] * (1 - fx) * (1 - fy)
-        + field[ix + 1, iy] * fx * (1 - fy)
-        + field[ix, iy + 1] * (1 - fx) * fy
-        + field[ix + 1, iy + 1] * fx * fy
-    )
+    # one flat index per point (half the time of indexing by (i, j) pairs)
+    k = i[:, 0] * (n + 1) + i[:, 1]
+    flat = field.reshape((n + 1) * (n + 1), -1)
+    gx = 1 - fx
+    return (flat[k] * gx + flat[k + n + 1] * fx) * (1 - fy) + (
+        flat[k + 1] * gx + flat[k + n + 2] * fx
+    ) * fy
 
 
 def flow_grid(rho: np.ndarray) -> tuple[np.ndarray, int]:
