@@ -34,7 +34,10 @@ shrink, and a convex-combination solve with fixed holes has no one-to-one guaran
 
 1. The standard layout of the harmonic map fixes the rotation (the start); the **area-faithful
    map** (λ = 0, :mod:`cardiac_unfold.unfold.area`) with that start gives every hole its natural
-   size and every antrum its area: a fold-free starting map.
+   size and every antrum its area: a fold-free starting map. The standard layout's unfolds (one
+   per rotation of the start) and this map's harmonic start solve one cotangent system with
+   other boundary values: one Cholesky factorization serves them all
+   (:func:`cardiac_unfold.unfold.solvers.reuse_factorizations`).
 2. **Hole flow** (tried first). Each hole is carried from where it is to its template centre and
    size by a similarity (translation and scaling, no rotation) applied in :data:`FLOW_STEPS`
    small steps to a grid over the square: in each step the grid nodes inside each hole's
