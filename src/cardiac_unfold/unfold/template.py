@@ -244,8 +244,8 @@ def _near(P: np.ndarray, poly: np.ndarray, d: float) -> np.ndarray:
     """Points within distance d of the closed polyline."""
     a, ab = poly, np.roll(poly, -1, axis=0) - poly
     t = np.clip(((P[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0, 1)
-    q = a[None] + t[..., None] * ab[None]
-    return (np.linalg.norm(P[:, None, :] - q, axis=-1) <= d).any(axis=1)
+    q = P[:, None, :] - a[None] - t[..., None] * ab[None]
+    return (np.einsum("kpi,kpi->kp", q, q) <= d * d).any(axis=1)
 
 
 def _grid_laplacian(n: int) -> sp.csr_matrix:
@@ -292,7 +292,9 @@ def hole_flow(loops, moves, *, n: int = FLOW_GRID, steps: int = FLOW_STEPS,
             cur = ca + sa * (poly - c0)
             lo, hi = cur.min(axis=0) - 2.0 / n, cur.max(axis=0) + 2.0 / n
             box = np.flatnonzero(((G >= lo) & (G <= hi)).all(axis=1) & ~border)
-            sel = box[_inside(G[box], cur) | _near(G[box], cur, margin_cells / n)]
+            ins = _inside(G[box], cur)  # the band test only for the nodes outside the loop
+            ins[~ins] = _near(G[box[~ins]], cur, margin_cells / n)
+            sel = box[ins]
             fixed[sel] = True
             D[sel] = cb + (sb / sa) * (G[sel] - ca) - G[sel]
         free = ~fixed
