@@ -34,7 +34,10 @@ shrink, and a convex-combination solve with fixed holes has no one-to-one guaran
 
 1. The standard layout of the harmonic map fixes the rotation (the start); the **area-faithful
    map** (λ = 0, :mod:`cardiac_unfold.unfold.area`) with that start gives every hole its natural
-   size and every antrum its area: a fold-free starting map.
+   size and every antrum its area: a fold-free starting map. The standard layout's unfolds (one
+   per rotation of the start) and this map's harmonic start solve one cotangent system with
+   other boundary values: one Cholesky factorization serves them all
+   (:func:`cardiac_unfold.unfold.solvers.reuse_factorizations`).
 2. **Hole flow** (tried first). Each hole is carried from where it is to its template centre and
    size by a similarity (translation and scaling, no rotation) applied in :data:`FLOW_STEPS`
    small steps to a grid over the square: in each step the grid nodes inside each hole's
@@ -94,7 +97,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from cardiac_unfold.errors import LandmarkError, OptionError
 from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh, geometry
@@ -242,8 +244,8 @@ def _near(P: np.ndarray, poly: np.ndarray, d: float) -> np.ndarray:
     """Points within distance d of the closed polyline."""
     a, ab = poly, np.roll(poly, -1, axis=0) - poly
     t = np.clip(((P[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0, 1)
-    q = a[None] + t[..., None] * ab[None]
-    return (np.linalg.norm(P[:, None, :] - q, axis=-1) <= d).any(axis=1)
+    q = P[:, None, :] - a[None] - t[..., None] * ab[None]
+    return (np.einsum("kpi,kpi->kp", q, q) <= d * d).any(axis=1)
 
 
 def _grid_laplacian(n: int) -> sp.csr_matrix:
@@ -290,12 +292,14 @@ def hole_flow(loops, moves, *, n: int = FLOW_GRID, steps: int = FLOW_STEPS,
             cur = ca + sa * (poly - c0)
             lo, hi = cur.min(axis=0) - 2.0 / n, cur.max(axis=0) + 2.0 / n
             box = np.flatnonzero(((G >= lo) & (G <= hi)).all(axis=1) & ~border)
-            sel = box[_inside(G[box], cur) | _near(G[box], cur, margin_cells / n)]
+            ins = _inside(G[box], cur)  # the band test only for the nodes outside the loop
+            ins[~ins] = _near(G[box[~ins]], cur, margin_cells / n)
+            sel = box[ins]
             fixed[sel] = True
             D[sel] = cb + (sb / sa) * (G[sel] - ca) - G[sel]
         free = ~fixed
         Lr = L[free]
-        D[free] = sla.splu(Lr[:, free].tocsc()).solve(-(Lr[:, fixed] @ D[fixed]))
+        D[free] = solvers.solve(Lr[:, free], -(Lr[:, fixed] @ D[fixed]), symmetric=True).X
         X = X + _bilinear(D.reshape(N, N, 2), X, n)
     return (X - G).reshape(N, N, 2)
 
@@ -665,6 +669,13 @@ def unfold_la_template(mesh: Mesh, *, template=None, mirrored_frame: bool = Fals
     OptionError
         ``boundary="disc"``, or ``start_xyz``, ``lam`` or ``method`` given.
     """
+    # the standard layout's unfolds and the area-faithful map's harmonic start solve one
+    # Laplacian with other boundary values: one factorization serves them all
+    with solvers.reuse_factorizations():
+        return _unfold_la_template(mesh, template, mirrored_frame, unfold_kw)
+
+
+def _unfold_la_template(mesh, template, mirrored_frame, unfold_kw):
     from cardiac_unfold.unfold.la import unfold_la
     from cardiac_unfold.unfold.layout import hole_names, unfold_la_standard
 
