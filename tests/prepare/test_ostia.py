@@ -11,7 +11,14 @@ from cardiac_unfold import phantoms
 from cardiac_unfold.errors import LandmarkError, MissingDependencyError, OptionError
 from cardiac_unfold.mesh import Mesh, read_mesh
 from cardiac_unfold.mesh.topology import unique_edges
-from cardiac_unfold.prepare.ostia import OstiumFinder, find_ostium, ring_profile
+from cardiac_unfold.prepare.ostia import (
+    OstiumFinder,
+    _ring_at,
+    _superlevel_forest,
+    find_ostium,
+    profile_slope,
+    ring_profile,
+)
 
 VEINS = ("LSPV", "LIPV", "RSPV", "RIPV")
 
@@ -51,6 +58,58 @@ def test_ring_profile_of_a_tube_is_its_polygon_radius():
     np.testing.assert_allclose(r, n * R * np.sin(np.pi / n) / np.pi, rtol=1e-12)
     # the cached-edges call gives the same
     np.testing.assert_allclose(ring_profile(m.V, m.F, d, levels, edges=unique_edges(m.F)), r)
+
+
+def test_ring_profile_takes_the_largest_part_when_the_level_set_falls_apart():
+    # two separate tubes along z with d = height: every level cuts both, {d > t} is two parts and
+    # the body is the larger one (the 24-gon tube of radius 5, listed second so that the
+    # lowest-vertex tie rule cannot pick it by accident), not the 12-gon tube of radius 3
+    small, big = _tube(n_around=12, radius=3.0), _tube()
+    m = Mesh(np.r_[small.V + [20.0, 0, 0], big.V], np.r_[small.F, big.F + small.V.shape[0]])
+    levels = np.array([3.3, 10.0, 17.77, 25.1])
+    r = ring_profile(m.V, m.F, m.V[:, 2].copy(), levels)
+    np.testing.assert_allclose(r, 24 * 5.0 * np.sin(np.pi / 24) / np.pi, rtol=1e-12)
+
+
+def test_ring_profile_is_the_per_level_ring_bit_for_bit(phantom, finder):
+    # all levels at once give exactly (array_equal) the per-level body-side ring, on a distance
+    # from a vein's far end whose far levels fall apart into the other protrusions' ends; the
+    # levels are given shuffled
+    o = phantom.ostia["RIPV"]
+    d = finder.distance(finder.nearest_vertex(o.center + 14.0 * o.normal)[0])
+    levels = np.arange(finder.step_mm, d.max(), finder.step_mm)
+    levels = levels[np.random.default_rng(0).permutation(levels.size)]
+    ref = np.array([np.linalg.norm(np.diff(_ring_at(finder.V, finder.F, finder.E, d, t)[1],
+                                           axis=1)[:, 0], axis=1).sum() / (2 * np.pi)
+                    for t in levels])
+    assert np.array_equal(ring_profile(finder.V, finder.F, d, levels, edges=finder.E), ref)
+    # the parts of {d > t}, counted from the spanning forest, against connected components
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _, w = _superlevel_forest(d, finder.E)
+    E, n, multi = finder.E, d.size, 0
+    for t in levels:
+        above = d > t
+        Es = E[above[E[:, 0]] & above[E[:, 1]]]
+        lab = connected_components(coo_matrix((np.ones(len(Es)), Es.T), shape=(n, n)))[1]
+        parts = np.unique(lab[above]).size
+        assert above.sum() - (w > t).sum() == parts
+        multi += parts > 1
+    assert multi > 0  # the per-part branch was exercised
+
+
+def test_profile_slope_is_the_ndimage_gaussian_derivative():
+    # profile_slope writes out gaussian_filter1d(mode="nearest") + np.gradient: the same numbers,
+    # short profiles (kernel wider than the profile) included
+    from scipy.ndimage import gaussian_filter1d
+
+    rng = np.random.default_rng(3)
+    for n in (3, 5, 40, 300):
+        for dt, sigma in ((0.75, 1.0), (1.3, 1.0), (0.5, 2.5)):
+            r = np.cumsum(rng.uniform(-1, 2, n))
+            ref = np.gradient(gaussian_filter1d(r, sigma / dt, mode="nearest"), dt)
+            assert np.array_equal(profile_slope(r, dt, sigma), ref)
 
 
 @pytest.mark.parametrize("name", VEINS)

@@ -103,13 +103,13 @@ MAX_TUBE_SLOPE = 0.5
 
 def _min_slope(ring, sigma_mm: float) -> float:
     """Smallest slope dr/dt of a ring profile, smoothed as the finder smooths it."""
-    from scipy.ndimage import gaussian_filter1d
+    from cardiac_unfold.prepare.ostia import profile_slope
 
     t, r = ring.profile_t, ring.profile_r
     if t.size < 3:
         return np.inf
     dt = float(t[1] - t[0])
-    s = np.gradient(gaussian_filter1d(r, sigma_mm / dt, mode="nearest"), dt)
+    s = profile_slope(r, dt, sigma_mm)
     keep = (t > 2 * sigma_mm) & (t < t[-1] - 2 * sigma_mm)  # away from the padded ends
     return float(s[keep].min()) if keep.any() else np.inf
 

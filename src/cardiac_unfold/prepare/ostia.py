@@ -128,43 +128,34 @@ def _ring_at(V, F, E, d, t, fmin=None, fmax=None):
     """Body side of level t: (body vertex mask, segment endpoints (k, 2, 3)).
 
     ``fmin``/``fmax`` (per-face min/max of ``d``) may be given to skip faces away from the level."""
-    n = V.shape[0]
     above = d > t
     if not above.any():
         return above, np.empty((0, 2, 3))
-    sel = above[E[:, 0]] & above[E[:, 1]]
-    Es = E[sel]
-    G = sp.coo_matrix((np.ones(Es.shape[0], dtype=np.int8), (Es[:, 0], Es[:, 1])), shape=(n, n))
-    _, lab = connected_components(G, directed=False)
-    counts = np.bincount(lab[above])
-    body = above & (lab == np.argmax(counts))
+    body = _largest_part(above, E[above[E[:, 0]] & above[E[:, 1]]])
     if fmin is None:
         cand = np.arange(F.shape[0])
     else:
         cand = np.flatnonzero((fmin <= t) & (fmax > t))
     Fm = F[cand]
     b = body[Fm]
-    mixed = b.any(axis=1) & ~b.all(axis=1)
-    Fm = Fm[mixed]
-    bm = b[mixed]
-    pts = np.empty((Fm.shape[0], 3, 3))
-    cross = np.zeros((Fm.shape[0], 3), dtype=bool)
-    for k in range(3):
-        i, j = Fm[:, k], Fm[:, (k + 1) % 3]
-        c = bm[:, k] != bm[:, (k + 1) % 3]
-        cross[:, k] = c
-        di, dj = d[i], d[j]
-        den = np.where(c, di - dj, 1.0)
-        w = np.clip((di - t) / np.where(np.abs(den) < 1e-300, 1.0, den), 0.0, 1.0)
-        pts[:, k] = V[i] + w[:, None] * (V[j] - V[i])
-    # each mixed face crosses exactly two of its edges
-    order = np.argsort(~cross, axis=1, kind="stable")[:, :2]
-    seg = np.take_along_axis(pts, order[:, :, None], axis=1)
+    # a face with a body vertex and another vertex above t would join that vertex to the body:
+    # on these faces body and above coincide, so the ring is where they cross t
+    Fm = Fm[b.any(axis=1) & ~b.all(axis=1)]
+    seg = _crossing_segments(V, Fm, d, t)
     return body, seg
 
 
 def ring_profile(V, F, d, levels, *, edges=None):
     """Equivalent radius ``P / 2π`` (mm) of the body-side ring of ``d`` at each level.
+
+    All levels at once: the number of connected parts of ``{d > t}`` at every level comes from
+    one maximum spanning forest of the edges weighted by ``min(d_i, d_j)`` (its edges heavier
+    than ``t`` span the parts of ``{d > t}``, so the count is the vertices above ``t`` minus
+    those forest edges); where ``{d > t}`` is one part, the ring is every face crossing ``t``
+    and all those levels' segments are measured in one vectorised pass over the (face, level)
+    crossings. Only the levels where ``{d > t}`` falls apart (beyond other protrusions' ends)
+    take the per-level connected components of :func:`_ring_at`. The result is the same,
+    bit for bit, as :func:`_ring_at` at each level (``tests/prepare/test_ostia.py``).
 
     Parameters
     ----------
@@ -179,13 +170,96 @@ def ring_profile(V, F, d, levels, *, edges=None):
     (s,) float64, mm
     """
     E = unique_edges(F) if edges is None else edges
+    return _ring_radii(V, F, E, d, levels, _superlevel_forest(d, E))
+
+
+def _ring_radii(V, F, E, d, levels, forest):
+    """:func:`ring_profile` with the spanning forest of ``d`` given (one per distance field)."""
+    levels = np.asarray(levels, dtype=np.float64).reshape(-1)
+    out = np.zeros(levels.size)
+    if levels.size == 0:
+        return out
+    order = np.argsort(levels, kind="stable")
+    ts = levels[order]
     dF = d[F]
     fmin, fmax = dF.min(axis=1), dF.max(axis=1)
-    out = np.empty(len(levels))
-    for i, t in enumerate(levels):
-        _, seg = _ring_at(V, F, E, d, float(t), fmin, fmax)
-        out[i] = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum() / (2 * np.pi)
+    tree_e, tree_w = forest
+    ds = np.sort(d)
+    parts = ((d.size - np.searchsorted(ds, ts, side="right"))
+             - (tree_w.size - np.searchsorted(tree_w, ts, side="right")))
+    # (face, level) crossings fmin <= t < fmax, level-major and faces ascending within a level:
+    # the order _ring_at measures and sums them in
+    lo = np.searchsorted(ts, fmin, side="left")
+    hi = np.searchsorted(ts, fmax, side="left")
+    cnt = hi - lo
+    face = np.repeat(np.arange(F.shape[0]), cnt)
+    lev = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(face.size)
+    srt = np.argsort(lev, kind="stable")
+    face, lev = face[srt], lev[srt]
+    length = np.linalg.norm(np.diff(_crossing_segments(V, F[face], d, ts[lev]), axis=1)[:, 0],
+                            axis=1)
+    bounds = np.searchsorted(lev, np.arange(ts.size + 1))
+    r = np.empty(ts.size)
+    for i in range(ts.size):  # one sum per level, in np.sum's order as _ring_at's
+        seg_len = length[bounds[i]:bounds[i + 1]]
+        if parts[i] > 1:
+            # {d > t} falls apart: only the faces crossing t on its largest part are the ring
+            t = ts[i]
+            body = _largest_part(d > t, tree_e[np.searchsorted(tree_w, t, side="right"):])
+            seg_len = seg_len[body[F[face[bounds[i]:bounds[i + 1]]]].any(axis=1)]
+        r[i] = seg_len.sum() / (2 * np.pi)
+    out[order] = r
     return out
+
+
+def _largest_part(above, edges):
+    """Vertex mask of the largest connected part of ``above`` joined by ``edges`` (pairs of
+    vertices above; the part with the lowest vertex first among equally large ones)."""
+    n = above.size
+    G = sp.coo_matrix((np.ones(edges.shape[0], dtype=np.int8), (edges[:, 0], edges[:, 1])),
+                      shape=(n, n))
+    _, lab = connected_components(G, directed=False)
+    return above & (lab == np.argmax(np.bincount(lab[above])))
+
+
+def _superlevel_forest(d, E):
+    """A maximum spanning forest of the edges weighted by ``min(d_i, d_j)``: its edges (k, 2)
+    and weights (k,), by weight ascending. An edge lies in ``{d > t}`` exactly when its weight
+    is above ``t``, and the forest's edges above ``t`` span the same connected parts of
+    ``{d > t}`` as all of them (Kruskal): so the parts at level ``t`` number the vertices above
+    ``t`` minus these edges above ``t``."""
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    n = d.shape[0]
+    w = np.minimum(d[E[:, 0]], d[E[:, 1]])
+    # heaviest edge first as the smallest key; ranks are exact and keep the order of w
+    by_w = np.argsort(-w, kind="stable")
+    key = np.empty(w.size)
+    key[by_w] = np.arange(1, w.size + 1)
+    T = minimum_spanning_tree(sp.coo_matrix((key, (E[:, 0], E[:, 1])), shape=(n, n)).tocsr())
+    picked = by_w[np.asarray(T.data, dtype=np.int64) - 1][::-1]  # weight ascending
+    idx = picked[np.argsort(w[picked], kind="stable")]
+    return E[idx], w[idx]
+
+
+def _crossing_segments(V, Fm, d, t):
+    """(k, 2, 3) segment of level ``t`` (per face, or one for all) across faces ``Fm`` that
+    cross it (some vertex above, some not): the two points where ``d`` interpolated linearly
+    along the face's edges equals ``t``."""
+    above = d[Fm] > (t[:, None] if np.ndim(t) else t)
+    pts = np.empty((Fm.shape[0], 3, 3))
+    cross = np.zeros((Fm.shape[0], 3), dtype=bool)
+    for k in range(3):
+        i, j = Fm[:, k], Fm[:, (k + 1) % 3]
+        c = above[:, k] != above[:, (k + 1) % 3]
+        cross[:, k] = c
+        di, dj = d[i], d[j]
+        den = np.where(c, di - dj, 1.0)
+        w = np.clip((di - t) / np.where(np.abs(den) < 1e-300, 1.0, den), 0.0, 1.0)
+        pts[:, k] = V[i] + w[:, None] * (V[j] - V[i])
+    # each crossing face crosses exactly two of its edges
+    order = np.argsort(~cross, axis=1, kind="stable")[:, :2]
+    return np.take_along_axis(pts, order[:, :, None], axis=1)
 
 
 class OstiumFinder:
@@ -388,11 +462,12 @@ class OstiumFinder:
         r = np.empty(0)
         margin = int(np.ceil((self.sustain_mm + 3 * self.sigma_mm) / dt)) + 1
         chunk = 8
+        forest = _superlevel_forest(d, self.E)
         while True:
             n0 = r.size
             n1 = min(levels.size, n0 + chunk)
             if n1 > n0:
-                r = np.r_[r, ring_profile(self.V, self.F, d, levels[n0:n1], edges=self.E)]
+                r = np.r_[r, _ring_radii(self.V, self.F, self.E, d, levels[n0:n1], forest)]
             complete = r.size == levels.size
             k = _detect_ostium(levels[: r.size], r, sigma_mm=self.sigma_mm,
                                tube_slope=self.tube_slope, flare_slope=self.flare_slope,
@@ -417,15 +492,35 @@ class OstiumFinder:
         )
 
 
+def profile_slope(r: np.ndarray, dt: float, sigma_mm: float) -> np.ndarray:
+    """Slope ``dr/dt`` of a ring profile sampled every ``dt`` mm, after Gaussian smoothing
+    (σ = ``sigma_mm``; kernel truncated at 4 σ, ends extended by their own value).
+
+    The smoothing is ``scipy.ndimage.gaussian_filter1d(r, sigma_mm / dt, mode="nearest")``
+    written out (same kernel, same order of the sums, so the same numbers; see
+    ``tests/prepare/test_ostia.py``), so that the CLI does not import ``scipy.ndimage`` (0.1 s)
+    for it; the slope is ``np.gradient`` of the smoothed profile."""
+    r = np.asarray(r, dtype=np.float64)
+    sd = float(sigma_mm / dt)
+    radius = int(4.0 * sd + 0.5)
+    x = np.arange(-radius, radius + 1)
+    phi = np.exp(-0.5 / (sd * sd) * x ** 2)
+    phi = (phi / phi.sum())[::-1]
+    pad = np.concatenate([np.full(radius, r[0]), r, np.full(radius, r[-1])])
+    n = r.size
+    sm = pad[radius:radius + n] * phi[radius]
+    for j in range(radius, 0, -1):  # outermost taps first, as ndimage's symmetric correlation
+        sm = sm + (pad[radius - j:radius - j + n] + pad[radius + j:radius + j + n]) * phi[radius + j]
+    return np.gradient(sm, dt)
+
+
 def _detect_ostium(t, r, *, sigma_mm, tube_slope, flare_slope, rise, sustain_mm, onset,
                    limit=None):
     """Index of the ostium level in a ring profile, or None (see the module docstring)."""
-    from scipy.ndimage import gaussian_filter1d
-
     if t.size < 3:
         return None
     dt = float(t[1] - t[0])
-    s = np.gradient(gaussian_filter1d(r, sigma_mm / dt, mode="nearest"), dt)
+    s = profile_slope(r, dt, sigma_mm)
     n_sus = max(1, int(round(sustain_mm / dt)))
     stop = t.size if limit is None else max(0, min(t.size, limit))
     s_min, k_min = np.inf, 0
