@@ -248,11 +248,14 @@ def _timing_lines(res) -> str:
 
 def _needs_opening(args, mesh) -> bool:
     from cardiac_unfold.cli.prepare import wants_opening
-    from cardiac_unfold.mesh.topology import boundary_edges
+    from cardiac_unfold.mesh.topology import boundary_edges, oriented_boundary
 
     if wants_opening(args):
         return True
-    return boundary_edges(mesh.F).size == 0  # closed: open it (labels or an error naming --pv)
+    # closed: open it (labels or an error naming --pv). The one-sort boundary of an oriented
+    # surface (the usual input; 4× cheaper than the edge table), else the edge table.
+    rim = oriented_boundary(mesh.F, mesh.n_vertices)
+    return (rim if rim is not None else boundary_edges(mesh.F)).size == 0
 
 
 def run(args) -> int:

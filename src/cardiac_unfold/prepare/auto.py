@@ -122,29 +122,25 @@ def protrusion_tips(mesh: Mesh, *, tip_radius_mm: float = 10.0) -> np.ndarray:
     (k,) int64
         Vertex indices, farthest from the centroid first.
     """
-    from scipy.spatial import cKDTree
-
     V = np.asarray(mesh.V)
     c = area_centroid(V, mesh.F)
     r = np.linalg.norm(V - c, axis=1)
     # A vertex is beaten when a vertex within tip_radius_mm lies farther out. All pairs within the
     # radius are ~n²/8 on a 200k-vertex atrium (out of memory), so first the cheap necessary
     # condition: not beaten by an edge neighbour within the radius; then the ball test for the
-    # few vertices left, in chunks of bounded size.
+    # few vertices left (tens on the real atria) against every vertex, in chunks of bounded size
+    # (no KD-tree: its scipy.spatial import costs more than these scans).
     E = np.concatenate([mesh.F[:, [0, 1]], mesh.F[:, [1, 2]], mesh.F[:, [2, 0]]])
     E = np.concatenate([E, E[:, ::-1]])
     near = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1) <= tip_radius_mm
     beaten = np.zeros(V.shape[0], dtype=bool)
     beaten[E[near & (r[E[:, 1]] > r[E[:, 0]]), 0]] = True
     cand = np.flatnonzero(~beaten)
-    tree = cKDTree(V)
-    chunk = max(1, int(2e7 // max(V.shape[0], 1)))
+    chunk = max(1, int(4e6 // max(V.shape[0], 1)))
     for s in range(0, cand.size, chunk):
         c = cand[s : s + chunk]
-        balls = tree.query_ball_point(V[c], tip_radius_mm, return_sorted=False)
-        sizes = np.fromiter(map(len, balls), dtype=np.int64, count=len(balls))
-        idx = np.fromiter((i for b in balls for i in b), dtype=np.int64, count=int(sizes.sum()))
-        best = np.maximum.reduceat(r[idx], np.r_[0, np.cumsum(sizes)[:-1]])  # each ball holds c
+        d2 = sum((V[None, :, k] - V[c, k, None]) ** 2 for k in range(3))
+        best = np.where(d2 <= tip_radius_mm ** 2, r, -np.inf).max(axis=1)  # each ball holds c
         beaten[c[best > r[c]]] = True
     tips = np.flatnonzero(~beaten)
     return tips[np.argsort(-r[tips])].astype(np.int64)
@@ -228,8 +224,6 @@ def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8
     OstiumRing or None
         The ring at the appendage's neck (its ``centroid``, mm, is the appendage's position).
     """
-    from scipy.spatial import cKDTree
-
     from cardiac_unfold.errors import MissingDependencyError
     from cardiac_unfold.mesh.topology import boundary_loops
     from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
@@ -249,10 +243,10 @@ def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8
     except MissingDependencyError:
         return None
     V, F = np.asarray(closed.V), np.asarray(closed.F)
-    rim = cKDTree(V[np.concatenate(loops)])
+    rim = V[np.concatenate(loops)]
     A = face_areas(V, F)
     for t in protrusion_tips(closed, tip_radius_mm=tip_radius_mm)[:max_tips]:
-        if t >= n or rim.query(V[t])[0] < hole_clearance_mm:
+        if t >= n or np.sqrt(((rim - V[t]) ** 2).sum(axis=1).min()) < hole_clearance_mm:
             continue
         try:
             ring = finder.find(V[t], name="LAA")

@@ -292,8 +292,6 @@ class OstiumFinder:
                  tube_slope: float = 0.75, flare_slope: float = 0.85, rise: float = 0.35,
                  sustain_mm: float = 5.0, onset: float = 0.4,
                  weak_flare_slope: float = WEAK_FLARE_SLOPE):
-        from scipy.spatial import cKDTree
-
         pp3d = require("potpourri3d", "geodesic", "finding ostia from vein points (--pv)")
         self.mesh = mesh
         self.V = np.asarray(mesh.V)
@@ -328,12 +326,14 @@ class OstiumFinder:
         self.max_radius_fraction = 0.7
         self._solver = pp3d.MeshHeatMethodDistanceSolver(self.V, self.F)
         self._normals = vertex_normals(self.V, self.F)
-        self._tree = cKDTree(self.V)
 
     def nearest_vertex(self, point) -> tuple[int, float]:
         """The surface vertex nearest a point and its distance (mm)."""
-        off, v = self._tree.query(np.asarray(point, dtype=np.float64).reshape(3))
-        return int(v), float(off)
+        # a few queries per mesh: a scan of the vertices (no KD-tree, whose scipy.spatial import
+        # alone costs a quarter of the bare numpy + scipy.sparse start-up)
+        d2 = ((self.V - np.asarray(point, dtype=np.float64).reshape(3)) ** 2).sum(axis=1)
+        v = int(np.argmin(d2))
+        return v, float(np.sqrt(d2[v]))
 
     def distance(self, vertex: int) -> np.ndarray:
         """Geodesic (heat-method) distance in mm from one vertex to every vertex."""
@@ -361,13 +361,13 @@ class OstiumFinder:
         p = np.asarray(point, dtype=np.float64).reshape(-1)
         if p.shape != (3,) or not np.isfinite(p).all():
             raise OptionError(f"{name} point {point!r} is not three finite coordinates in mm")
-        off, seed = self._tree.query(p)
+        seed, off = self.nearest_vertex(p)
         if off > max_distance_mm:
             raise LandmarkError(
                 f"{name} point ({', '.join(f'{x:.1f}' for x in p)}) is {off:.1f} mm from the surface"
                 f" (limit {max_distance_mm:g} mm); give a point on or in the {name} (--pv {name}:X,Y,Z)"
             )
-        d = self.distance(int(seed))
+        d = self.distance(seed)
         axis, tubular = self._local_axis(d)
         source = "point"
         if tubular:
