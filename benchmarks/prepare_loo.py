@@ -33,7 +33,7 @@ from cardiac_unfold.anatomy import LASC_LABELS
 from cardiac_unfold.mesh import read_mesh
 from cardiac_unfold.mesh.geometry import face_areas, surface_area
 from cardiac_unfold.prepare import gate
-from cardiac_unfold.prepare.auto import MAX_TUBE_SLOPE, _min_slope, find_openings, protrusion_rings
+from cardiac_unfold.prepare.auto import MAX_TUBE_SLOPE, find_openings, min_slope, protrusion_rings
 from cardiac_unfold.prepare.cut import Plane, open_la
 from cardiac_unfold.prepare.mitral import read_mitral_plane
 
@@ -71,7 +71,7 @@ def measure(name, mesh, kw, mirrored):
         slope = np.nan
         if kw.get("auto"):
             z = find_openings(mesh, mirrored_frame=mirrored)
-            slope = max(_min_slope(o.ring, 1.0) for o in z.openings)
+            slope = max(min_slope(o.ring, 1.0) for o in z.openings)
     A0 = surface_area(mesh.V, mesh.F)
     per = max(c.perimeter_mm for n, c in op.info.items() if n != "MV" and not n.startswith("DEF"))
     kept = surface_area(op.mesh.V, op.mesh.F) / A0

@@ -31,7 +31,7 @@ from cardiac_unfold.errors import LandmarkError
 from cardiac_unfold.mesh.core import Mesh
 from cardiac_unfold.mesh.geometry import area_centroid, face_areas
 
-__all__ = ["FoundOpening", "ZeroClick", "find_openings", "find_appendage", "protrusion_tips"]
+__all__ = ["FoundOpening", "ZeroClick", "find_openings", "find_appendage", "min_slope", "protrusion_tips"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,7 +101,7 @@ class ZeroClick:
 MAX_TUBE_SLOPE = 0.5
 
 
-def _min_slope(ring, sigma_mm: float) -> float:
+def min_slope(ring, sigma_mm: float) -> float:
     """Smallest slope dr/dt of a ring profile, smoothed as the finder smooths it."""
     from cardiac_unfold.prepare.ostia import profile_slope
 
@@ -252,7 +252,7 @@ def find_appendage(mesh: Mesh, *, tip_radius_mm: float = 10.0, max_tips: int = 8
             ring = finder.find(V[t], name="LAA")
         except LandmarkError:
             continue
-        if (_min_slope(ring, finder.sigma_mm) <= MAX_TUBE_SLOPE
+        if (min_slope(ring, finder.sigma_mm) <= MAX_TUBE_SLOPE
                 and 2 * np.pi * ring.radius_mm <= MAX_OSTIUM_PERIMETER_MM
                 and A[ring.vein_faces].sum() <= MAX_OSTIUM_AREA_FRACTION * A.sum()):
             return ring
@@ -294,7 +294,7 @@ def protrusion_rings(mesh: Mesh, finder, *, tip_radius_mm: float = 10.0, max_tip
             rejected.append(f"tip {where}: no tube opening into the body")
             continue
         per = 2 * np.pi * ring.radius_mm
-        s_min = _min_slope(ring, finder.sigma_mm)
+        s_min = min_slope(ring, finder.sigma_mm)
         if s_min > max_tube_slope:
             rejected.append(f"tip {where}: widens like a cap all the way (slope {s_min:.2f} >"
                             f" {max_tube_slope}: a bulge of the body, not a vein)")

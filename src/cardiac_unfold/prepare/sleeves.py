@@ -262,10 +262,10 @@ def trim_sleeves(mesh: Mesh, *, mv_near_xyz=None, tip_radius_mm: float = 10.0) -
 def _not_a_vein(ring, finder, A: np.ndarray) -> str:
     """Why the ring is not a vein's or the appendage's ostium ("" when it is): the rule
     :func:`~cardiac_unfold.prepare.auto.protrusion_rings` applies to a closed LA's protrusions."""
-    from cardiac_unfold.prepare.auto import MAX_TUBE_SLOPE, _min_slope
+    from cardiac_unfold.prepare.auto import MAX_TUBE_SLOPE, min_slope
     from cardiac_unfold.prepare.gate import MAX_OSTIUM_AREA_FRACTION, MAX_OSTIUM_PERIMETER_MM
 
-    s_min = _min_slope(ring, finder.sigma_mm)
+    s_min = min_slope(ring, finder.sigma_mm)
     if s_min > MAX_TUBE_SLOPE:
         return f"no tube between its rim and the body: slope {s_min:.2f} > {MAX_TUBE_SLOPE}"
     per = 2 * np.pi * ring.radius_mm

@@ -576,7 +576,7 @@ def _circle_positions(uv: np.ndarray, loop: np.ndarray, centre, radius) -> np.nd
     P = uv[loop]
     c = P.mean(axis=0)
     ang = np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0])
-    signed = 0.5 * float(np.sum(P[:, 0] * np.roll(P[:, 1], -1) - np.roll(P[:, 0], -1) * P[:, 1]))
+    signed = geometry.polygon_signed_area(P)
     k = int(np.argmin(np.abs(ang)))
     order = np.roll(np.arange(loop.size), -k)
     Q = P[order]
@@ -588,8 +588,7 @@ def _circle_positions(uv: np.ndarray, loop: np.ndarray, centre, radius) -> np.nd
 
 
 def _equivalent_radius(P: np.ndarray) -> float:
-    x, y = P[:, 0], P[:, 1]
-    return float(np.sqrt(abs(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) / np.pi))
+    return float(np.sqrt(abs(geometry.polygon_signed_area(P)) / np.pi))
 
 
 def _round_holes(uv1, Fo, rim, loops, names, centre, template, solver):
