@@ -17,7 +17,6 @@ patch centres with the frequencies put in (binomial SD). Prints a Markdown table
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import shutil
 import time
@@ -37,21 +36,6 @@ def busy(res) -> tuple[float, float]:
     """Sums of the cases' own wall and CPU times (s): the work, without start-up and idle time."""
     return (float(sum(r.seconds or 0.0 for r in res.results)),
             float(sum(r.cpu_seconds or 0.0 for r in res.results)))
-
-
-def patch_centres(sc, out):
-    from cardiac_unfold.mesh import read_mesh
-
-    pos = []
-    for i, c in enumerate(sc.cases):
-        if c.id in sc.broken:
-            continue
-        m = read_mesh(out / c.id / "unfold.vtp")
-        side = json.loads((out / c.id / "unfold.json").read_text())["domain"]["side_mm"]
-        sid = np.asarray(m.point_data["source_id"])
-        rows = [np.flatnonzero(sid == v)[0] for v in sc.centre_vertex[i]]
-        pos.append(np.asarray(m.point_data["uv"])[rows] / side)
-    return np.mean(pos, axis=0), np.std(pos, axis=0)
 
 
 def main() -> None:
@@ -120,7 +104,7 @@ def main() -> None:
                   " summary identical to the local one")
     gm = group_maps(root / "local", "scar")
     plot_group_maps(gm, root / "scar_group.png")
-    centre, spread = patch_centres(sc, root / "local")
+    centre, spread = sc.patch_positions(root / "local")
     got = gm.sample("frequency", centre)
     realised = sc.frequency()
     n = gm.n_cases

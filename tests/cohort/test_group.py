@@ -12,7 +12,7 @@ from tests.helpers import one_error_line
 from cardiac_unfold.cli import main
 from cardiac_unfold.cohort.group import group_maps
 from cardiac_unfold.errors import InputFileError, OptionError
-from cardiac_unfold.mesh import Mesh, read_mesh, write_mesh
+from cardiac_unfold.mesh import Mesh, write_mesh
 
 
 def _grid_mesh(n=21, hole=False):
@@ -123,26 +123,12 @@ def test_group_errors(tmp_path):
 
 # ------------------------------------------------------------------------------------------
 # the synthetic cohort (tests/cohort/conftest.py)
-def _patch_positions(cohort, out):
-    """Mean position (unit square) of each patch's centre vertex over the readable cases."""
-    pos = []
-    for i, c in enumerate(cohort.cases):
-        if c.id in cohort.broken:
-            continue
-        m = read_mesh(out / c.id / "unfold.vtp")
-        side = json.loads((out / c.id / "unfold.json").read_text())["domain"]["side_mm"]
-        sid = np.asarray(m.point_data["source_id"])
-        row = [np.flatnonzero(sid == v)[0] for v in cohort.centre_vertex[i]]
-        pos.append(np.asarray(m.point_data["uv"])[row] / side)
-    return np.mean(pos, axis=0), np.std(pos, axis=0)
-
-
 def test_scar_frequency_map_reproduces_the_patches(cohort, local_run):
     _, out = local_run
     gm = group_maps(out, "scar")
     n = gm.n_cases
     assert n == len(cohort.cases) - len(cohort.broken) == 7
-    centre, spread = _patch_positions(cohort, out)
+    centre, spread = cohort.patch_positions(out)
     # the patch centres land in the same place of every map: spread ≤ 0.03 of the side (2 mm),
     # far less than the patches' radii on the map (≥ 6 mm / ~65 mm ≈ 0.09): the pixel at the mean
     # centre lies inside the patch of every case that has it, and in no other patch (the centres

@@ -90,6 +90,29 @@ class SyntheticCohort:
         ok = np.array([c.id not in self.broken for c in self.cases])
         return self.present[ok].mean(axis=0)
 
+    def patch_positions(self, batch_dir) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and SD (over the readable cases) of each patch centre's place on the map.
+
+        Read from the batch output ``batch_dir/<id>/unfold.vtp`` (+ ``unfold.json``) of this
+        cohort: the centre vertex found through ``source_id``, its ``uv`` divided by the side.
+        Returns ``(mean, sd)``, each (n_patches, 2), in fractions of the side.
+        """
+        import json
+
+        from cardiac_unfold.mesh import read_mesh
+
+        out = Path(batch_dir)
+        pos = []
+        for i, c in enumerate(self.cases):
+            if c.id in self.broken:
+                continue
+            m = read_mesh(out / c.id / "unfold.vtp")
+            side = json.loads((out / c.id / "unfold.json").read_text())["domain"]["side_mm"]
+            sid = np.asarray(m.point_data["source_id"])
+            rows = [np.flatnonzero(sid == v)[0] for v in self.centre_vertex[i]]
+            pos.append(np.asarray(m.point_data["uv"])[rows] / side)
+        return np.mean(pos, axis=0), np.std(pos, axis=0)
+
 
 def _centre_vertex(V: np.ndarray, direction) -> int:
     """The vertex in ``direction`` from the centre (largest cosine with it)."""
