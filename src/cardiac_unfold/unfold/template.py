@@ -100,6 +100,7 @@ import scipy.sparse as sp
 
 from cardiac_unfold.errors import LandmarkError, OptionError
 from cardiac_unfold.mesh import CardiacUnfoldWarning, Mesh, geometry
+from cardiac_unfold.prepare.gate import MAX_TEMPLATE_CENTRE_ERROR_MM
 from cardiac_unfold.unfold import harmonic, solvers, weights
 from cardiac_unfold.unfold.area import _bilinear
 
@@ -779,7 +780,8 @@ def _unfold_la_template(mesh, template, mirrored_frame, unfold_kw):
             CardiacUnfoldWarning,
             stacklevel=2,
         )
-    off = [f"{h.name} {h.centre_error_mm:.1f} mm" for h in holes if h.centre_error_mm >= 1.0]
+    off = [f"{h.name} {h.centre_error_mm:.1f} mm" for h in holes
+           if h.centre_error_mm >= MAX_TEMPLATE_CENTRE_ERROR_MM]
     if off:
         warnings.warn(
             "holes not at their template centres (the carry stopped where a further step would"
